@@ -13,6 +13,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = sorted(p.parent.name for p in ROOT.glob("src/*/package.xml"))
 EXPECTED = {
+    "articulated_common",
     "articulated_description",
     "gait_planner",
     "dynamixel_driver",
@@ -98,7 +99,9 @@ def test_package_is_ament_python(pkg: str) -> None:
     src = ROOT / "src" / pkg
     assert (src / "resource" / pkg).is_file(), "ament resource marker"
     assert f"$base/lib/{pkg}" in (src / "setup.cfg").read_text()
-    assert (src / "config").is_dir() and (src / "README.md").is_file()
+    assert (src / "README.md").is_file()
+    if (src / pkg / "node.py").is_file():  # a package with a node ships its parameters
+        assert (src / "config").is_dir()
 
 
 @pytest.mark.parametrize("pkg", PACKAGES)

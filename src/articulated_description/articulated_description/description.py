@@ -18,11 +18,13 @@ import yaml
 __all__ = [
     "ROBOTS",
     "DescriptionError",
+    "JointLimit",
     "Port",
     "RobotInfo",
     "ServoEntry",
     "ServoMap",
     "actuated_joint_names",
+    "joint_limits",
     "load_robot_info",
     "load_servo_map",
     "load_urdf",
@@ -89,6 +91,47 @@ def actuated_joint_names(robot: str) -> list[str]:
     return [j.name for j in load_urdf(robot).joints if j.type != "fixed"]
 
 
+@dataclass(frozen=True)
+class JointLimit:
+    """One joint's limits, as the URDF's ``<limit>`` gives them (rad, rad/s, N m)."""
+
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+
+    def clip(self, q: float) -> float:
+        """``q`` inside ``[lower, upper]``."""
+        return min(max(q, self.lower), self.upper)
+
+
+@cache
+def joint_limits(robot: str) -> dict[str, JointLimit]:
+    """The one source of joint limits: the URDF's, by joint name, in URDF order.
+
+    Planner, driver, simulator and odometry all read these (the servo map carries none), so
+    they agree to the last bit: a plan clipped to ``upper`` is accepted by the driver.
+    """
+    out = {}
+    for j in load_urdf(robot).joints:
+        if j.type == "fixed":
+            continue
+        lim = j.limit
+        if lim is None or lim.lower is None or lim.upper is None or not lim.velocity:
+            raise DescriptionError(f"{robot}: joint {j.name} has no complete <limit> in its URDF")
+        limit = JointLimit(
+            float(lim.lower), float(lim.upper), float(lim.velocity), float(lim.effort)
+        )
+        if not (
+            all(math.isfinite(x) for x in (limit.lower, limit.upper, limit.velocity))
+            and limit.lower < limit.upper
+            and limit.velocity > 0
+        ):
+            raise DescriptionError(f"{robot}: joint {j.name} has invalid limits {limit}")
+        out[j.name] = limit
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # Servo map
 # --------------------------------------------------------------------------------------------
@@ -107,7 +150,9 @@ class ServoEntry:
 
     ``offset_ticks`` and ``direction`` relate the joint angle to the servo's position:
     ticks = centre + direction * joint angle / (rad per tick) + offset_ticks, the centre
-    and tick size being the servo model's (the driver's control tables).
+    and tick size being the servo model's (the driver's control tables). ``min_rad`` and
+    ``max_rad`` are the URDF's limits of the joint (:func:`joint_limits`), filled in when
+    the map is loaded: the servo map file carries no limits of its own.
     """
 
     joint: str
@@ -155,8 +200,14 @@ def _read_yaml(path: Path) -> dict:
     return data
 
 
-def parse_servo_map(data: dict, robot: str, source: str = "servo map") -> ServoMap:
-    """Build a :class:`ServoMap` from the YAML structure, checking every field."""
+def parse_servo_map(
+    data: dict, robot: str, source: str = "servo map", limits: dict[str, JointLimit] | None = None
+) -> ServoMap:
+    """Build a :class:`ServoMap` from the YAML structure, checking every field.
+
+    ``limits``: the joints' limits (default: the URDF's, :func:`joint_limits`).
+    """
+    limits = joint_limits(robot) if limits is None else limits
     try:
         ports = {
             name: Port(name, str(p["device"]), int(p["baud_rate"]))
@@ -164,6 +215,12 @@ def parse_servo_map(data: dict, robot: str, source: str = "servo map") -> ServoM
         }
         servos = []
         for joint, s in data["joints"].items():
+            if "min_rad" in s or "max_rad" in s:
+                raise DescriptionError(
+                    f"{source}: {joint} has min_rad/max_rad; joint limits come from the URDF only"
+                )
+            if joint not in limits:
+                raise DescriptionError(f"{source}: {joint} is not an actuated joint of the URDF")
             entry = ServoEntry(
                 joint=joint,
                 port=str(s["port"]),
@@ -172,8 +229,8 @@ def parse_servo_map(data: dict, robot: str, source: str = "servo map") -> ServoM
                 protocol=float(s["protocol"]),
                 offset_ticks=int(s.get("offset_ticks", 0)),
                 direction=int(s.get("direction", 1)),
-                min_rad=float(s["min_rad"]),
-                max_rad=float(s["max_rad"]),
+                min_rad=limits[joint].lower,
+                max_rad=limits[joint].upper,
             )
             if entry.port not in ports:
                 raise DescriptionError(f"{source}: {joint} names unknown port {entry.port!r}")

@@ -93,7 +93,9 @@ QUADRUPED = QuadrupedParameters()
 # Small URDF writers
 # ---------------------------------------------------------------------------------------------
 def _f(x: float) -> str:
-    return f"{x:.15g}"
+    # repr() is the shortest text that reads back as the same float: the URDF's limits are
+    # then exactly the numbers every package (planner, driver, twin) computes with.
+    return repr(float(x))
 
 
 def _vec(*xs: float) -> str:

@@ -8,13 +8,13 @@ robot: quadruped
 ports:
   main: {device: /dev/ttyUSB0, baud_rate: 1000000}
 joints:
-  upper_back_joint: {port: main, id: 1, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  lower_back_joint: {port: main, id: 2, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  fr_shoulder_joint: {port: main, id: 3, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1, min_rad: -1.0471975511965976, max_rad: 1.0471975511965976}
-  fr_lift_joint: {port: main, id: 4, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1, min_rad: 0.0, max_rad: 1.5707963267948966}
-  fl_shoulder_joint: {port: main, id: 5, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1, min_rad: -1.0471975511965976, max_rad: 1.0471975511965976}
-  fl_lift_joint: {port: main, id: 6, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1, min_rad: 0.0, max_rad: 1.5707963267948966}
-  hr_shoulder_joint: {port: main, id: 7, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1, min_rad: -1.0471975511965976, max_rad: 1.0471975511965976}
-  hr_lift_joint: {port: main, id: 8, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1, min_rad: 0.0, max_rad: 1.5707963267948966}
-  hl_shoulder_joint: {port: main, id: 9, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1, min_rad: -1.0471975511965976, max_rad: 1.0471975511965976}
-  hl_lift_joint: {port: main, id: 10, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1, min_rad: 0.0, max_rad: 1.5707963267948966}
+  upper_back_joint: {port: main, id: 1, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  lower_back_joint: {port: main, id: 2, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  fr_shoulder_joint: {port: main, id: 3, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1}
+  fr_lift_joint: {port: main, id: 4, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1}
+  fl_shoulder_joint: {port: main, id: 5, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1}
+  fl_lift_joint: {port: main, id: 6, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1}
+  hr_shoulder_joint: {port: main, id: 7, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1}
+  hr_lift_joint: {port: main, id: 8, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: -1}
+  hl_shoulder_joint: {port: main, id: 9, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1}
+  hl_lift_joint: {port: main, id: 10, model: XL-320, protocol: 2.0, offset_ticks: 0, direction: 1}

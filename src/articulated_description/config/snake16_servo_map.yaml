@@ -8,19 +8,19 @@ robot: snake16
 ports:
   main: {device: /dev/ttyUSB0, baud_rate: 1000000}
 joints:
-  joint_01: {port: main, id: 1, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_02: {port: main, id: 2, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_03: {port: main, id: 3, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_04: {port: main, id: 4, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_05: {port: main, id: 5, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_06: {port: main, id: 6, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_07: {port: main, id: 7, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_08: {port: main, id: 8, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_09: {port: main, id: 9, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_10: {port: main, id: 10, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_11: {port: main, id: 11, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_12: {port: main, id: 12, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_13: {port: main, id: 13, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_14: {port: main, id: 14, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_15: {port: main, id: 15, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
-  joint_16: {port: main, id: 16, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1, min_rad: -1.5707963267948966, max_rad: 1.5707963267948966}
+  joint_01: {port: main, id: 1, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_02: {port: main, id: 2, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_03: {port: main, id: 3, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_04: {port: main, id: 4, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_05: {port: main, id: 5, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_06: {port: main, id: 6, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_07: {port: main, id: 7, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_08: {port: main, id: 8, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_09: {port: main, id: 9, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_10: {port: main, id: 10, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_11: {port: main, id: 11, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_12: {port: main, id: 12, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_13: {port: main, id: 13, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_14: {port: main, id: 14, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_15: {port: main, id: 15, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}
+  joint_16: {port: main, id: 16, model: AX-12A, protocol: 1.0, offset_ticks: 0, direction: 1}

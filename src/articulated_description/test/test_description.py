@@ -21,7 +21,7 @@ from articulated_description import (
     load_urdf,
     urdf_path,
 )
-from articulated_description.description import parse_servo_map
+from articulated_description.description import JointLimit, joint_limits, parse_servo_map
 from articulated_description.generate import QUADRUPED, SNAKE, URDF_GENERATORS
 
 # ROBOTIS e-manual, AX-12A and XL-320: position 0..1023 over 0..300 degrees, centre 512.
@@ -197,7 +197,9 @@ def test_servo_limits_inside_joint_and_mechanical_range(robot: str) -> None:
     urdf_joints = {j.name: j for j in load_urdf(robot).joints}
     for s in load_servo_map(robot).servos:
         limit = urdf_joints[s.joint].limit
-        assert limit.lower - 1e-9 <= s.min_rad < s.max_rad <= limit.upper + 1e-9, s.joint
+        # one source of truth: the servo map's limits are the URDF's, bit for bit
+        assert (s.min_rad, s.max_rad) == (limit.lower, limit.upper), s.joint
+        assert joint_limits(robot)[s.joint].velocity == limit.velocity > 0
         lo, hi = E_MANUAL_TICKS[s.model]
         rad_per_tick = math.radians(E_MANUAL_RANGE_DEG[s.model]) / (hi - lo)
         for angle in (s.min_rad, s.max_rad):
@@ -225,27 +227,28 @@ def test_second_port_is_expressible_and_errors_are_clear() -> None:
                 "id": 1,
                 "model": "AX-12A",
                 "protocol": 1.0,
-                "min_rad": -1,
-                "max_rad": 1,
             },
             "b": {
                 "port": "legs",
                 "id": 1,
                 "model": "XL-320",
                 "protocol": 2.0,
-                "min_rad": -1,
-                "max_rad": 1,
             },
         },
     }
-    servo_map = parse_servo_map(data, "test")
+    limits = {j: JointLimit(-1.0, 1.0, 5.0, 1.0) for j in ("a", "b")}
+    servo_map = parse_servo_map(data, "test", limits=limits)
     assert {s.port for s in servo_map.servos} == {"back", "legs"}  # same id, different ports
     data["joints"]["b"]["port"] = "back"
     with pytest.raises(DescriptionError, match="id 1 on port back is used by a and b"):
-        parse_servo_map(data, "test")
+        parse_servo_map(data, "test", limits=limits)
     data["joints"]["b"]["port"] = "nowhere"
     with pytest.raises(DescriptionError, match="unknown port"):
-        parse_servo_map(data, "test")
+        parse_servo_map(data, "test", limits=limits)
+    data["joints"]["b"]["port"] = "legs"
+    data["joints"]["b"]["max_rad"] = 0.5
+    with pytest.raises(DescriptionError, match="limits come from the URDF only"):
+        parse_servo_map(data, "test", limits=limits)
     with pytest.raises(DescriptionError, match="unknown robot"):
         urdf_path("hexapod")
 

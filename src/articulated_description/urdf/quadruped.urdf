@@ -10,19 +10,19 @@
   </material>
   <link name="front_segment">
     <inertial>
-      <origin xyz="0 0 0.015" rpy="0 0 0" />
-      <mass value="0.0574" />
-      <inertia ixx="1.62633333333333e-05" ixy="0" ixz="0" iyy="9.80583333333333e-05" iyz="0" izz="0.000105711666666667" />
+      <origin xyz="0.0 0.0 0.015" rpy="0 0 0" />
+      <mass value="0.05739999999999999" />
+      <inertia ixx="1.6263333333333334e-05" ixy="0" ixz="0" iyy="9.805833333333335e-05" iyz="0" izz="0.00010571166666666666" />
     </inertial>
     <visual>
-      <origin xyz="0 0 0.015" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 0.015" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.14 0.05 0.03" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0 0 0.015" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 0.015" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.14 0.05 0.03" />
       </geometry>
@@ -30,19 +30,19 @@
   </link>
   <link name="front_contact">
     <inertial>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0 0 0" />
       <mass value="0.01" />
-      <inertia ixx="1.8075e-06" ixy="0" ixz="0" iyy="4.20833333333333e-06" iyz="0" izz="2.64083333333333e-06" />
+      <inertia ixx="1.8075e-06" ixy="0" ixz="0" iyy="4.208333333333333e-06" iyz="0" izz="2.6408333333333336e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.055 0.012 0.045" />
       </geometry>
       <material name="block" />
     </visual>
     <collision>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.055 0.012 0.045" />
       </geometry>
@@ -51,23 +51,23 @@
   <joint name="front_contact_fixed" type="fixed">
     <parent link="front_segment" />
     <child link="front_contact" />
-    <origin xyz="0 0 0" rpy="0 0 0" />
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
   </joint>
   <link name="middle_segment">
     <inertial>
-      <origin xyz="-0.06 0 0.015" rpy="0 0 0" />
-      <mass value="0.1584" />
-      <inertia ixx="4.488e-05" ixy="0" ixz="0" iyy="0.00020196" iyz="0" izz="0.00022308" />
+      <origin xyz="-0.06 0.0 0.015" rpy="0 0 0" />
+      <mass value="0.15839999999999999" />
+      <inertia ixx="4.488e-05" ixy="0" ixz="0" iyy="0.00020195999999999997" iyz="0" izz="0.00022307999999999996" />
     </inertial>
     <visual>
-      <origin xyz="-0.06 0 0.015" rpy="0 0 0" />
+      <origin xyz="-0.06 0.0 0.015" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.12 0.05 0.03" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="-0.06 0 0.015" rpy="0 0 0" />
+      <origin xyz="-0.06 0.0 0.015" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.12 0.05 0.03" />
       </geometry>
@@ -75,19 +75,19 @@
   </link>
   <link name="middle_contact">
     <inertial>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0 0 0" />
       <mass value="0.01" />
-      <inertia ixx="1.8075e-06" ixy="0" ixz="0" iyy="4.20833333333333e-06" iyz="0" izz="2.64083333333333e-06" />
+      <inertia ixx="1.8075e-06" ixy="0" ixz="0" iyy="4.208333333333333e-06" iyz="0" izz="2.6408333333333336e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.055 0.012 0.045" />
       </geometry>
       <material name="block" />
     </visual>
     <collision>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.055 0.012 0.045" />
       </geometry>
@@ -96,23 +96,23 @@
   <joint name="middle_contact_fixed" type="fixed">
     <parent link="middle_segment" />
     <child link="middle_contact" />
-    <origin xyz="-0.06 0 0" rpy="0 0 0" />
+    <origin xyz="-0.06 0.0 0.0" rpy="0.0 0.0 0.0" />
   </joint>
   <link name="hind_segment">
     <inertial>
-      <origin xyz="-0.07 0 0.015" rpy="0 0 0" />
-      <mass value="0.0574" />
-      <inertia ixx="1.62633333333333e-05" ixy="0" ixz="0" iyy="9.80583333333333e-05" iyz="0" izz="0.000105711666666667" />
+      <origin xyz="-0.07 0.0 0.015" rpy="0 0 0" />
+      <mass value="0.05739999999999999" />
+      <inertia ixx="1.6263333333333334e-05" ixy="0" ixz="0" iyy="9.805833333333335e-05" iyz="0" izz="0.00010571166666666666" />
     </inertial>
     <visual>
-      <origin xyz="-0.07 0 0.015" rpy="0 0 0" />
+      <origin xyz="-0.07 0.0 0.015" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.14 0.05 0.03" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="-0.07 0 0.015" rpy="0 0 0" />
+      <origin xyz="-0.07 0.0 0.015" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.14 0.05 0.03" />
       </geometry>
@@ -120,19 +120,19 @@
   </link>
   <link name="hind_contact">
     <inertial>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0 0 0" />
       <mass value="0.01" />
-      <inertia ixx="1.8075e-06" ixy="0" ixz="0" iyy="4.20833333333333e-06" iyz="0" izz="2.64083333333333e-06" />
+      <inertia ixx="1.8075e-06" ixy="0" ixz="0" iyy="4.208333333333333e-06" iyz="0" izz="2.6408333333333336e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.055 0.012 0.045" />
       </geometry>
       <material name="block" />
     </visual>
     <collision>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.055 0.012 0.045" />
       </geometry>
@@ -141,41 +141,41 @@
   <joint name="hind_contact_fixed" type="fixed">
     <parent link="hind_segment" />
     <child link="hind_contact" />
-    <origin xyz="-0.07 0 0" rpy="0 0 0" />
+    <origin xyz="-0.07 0.0 0.0" rpy="0.0 0.0 0.0" />
   </joint>
   <!-- back joints: AX-12A, Protocol 1.0 -->
   <joint name="upper_back_joint" type="revolute">
     <parent link="front_segment" />
     <child link="middle_segment" />
-    <origin xyz="-0.07 0 0" rpy="0 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="-0.07 0.0 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <joint name="lower_back_joint" type="revolute">
     <parent link="middle_segment" />
     <child link="hind_segment" />
-    <origin xyz="-0.12 0 0" rpy="0 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="-0.12 0.0 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <!-- legs: XL-320, Protocol 2.0 -->
   <link name="fr_shoulder">
     <inertial>
-      <origin xyz="0 -0.015 0" rpy="0 0 0" />
+      <origin xyz="0.0 -0.015 0.0" rpy="0 0 0" />
       <mass value="0.0167" />
       <inertia ixx="2.0541e-06" ixy="0" ixz="0" iyy="1.6032e-06" iyz="0" izz="2.0541e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 -0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 -0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0 -0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 -0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
@@ -183,19 +183,19 @@
   </link>
   <link name="fr_foot">
     <inertial>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0 0 0" />
       <mass value="0.02" />
       <inertia ixx="4.335e-06" ixy="0" ixz="0" iyy="4.335e-06" iyz="0" izz="1.92e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
       <material name="block" />
     </visual>
     <collision>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
@@ -204,34 +204,34 @@
   <joint name="fr_shoulder_joint" type="revolute">
     <parent link="front_segment" />
     <child link="fr_shoulder" />
-    <origin xyz="0 -0.035 0" rpy="0 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.0471975511966" upper="1.0471975511966" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="0.0 -0.035 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.0471975511965976" upper="1.0471975511965976" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <joint name="fr_lift_joint" type="revolute">
     <parent link="fr_shoulder" />
     <child link="fr_foot" />
-    <origin xyz="0 -0.03 0" rpy="0 0 0" />
-    <axis xyz="-1 0 0" />
-    <limit lower="0" upper="1.5707963267949" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="0.0 -0.03 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="-1.0 0.0 0.0" />
+    <limit lower="0.0" upper="1.5707963267948966" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <link name="fl_shoulder">
     <inertial>
-      <origin xyz="0 0.015 0" rpy="0 0 0" />
+      <origin xyz="0.0 0.015 0.0" rpy="0 0 0" />
       <mass value="0.0167" />
       <inertia ixx="2.0541e-06" ixy="0" ixz="0" iyy="1.6032e-06" iyz="0" izz="2.0541e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0 0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
@@ -239,19 +239,19 @@
   </link>
   <link name="fl_foot">
     <inertial>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0 0 0" />
       <mass value="0.02" />
       <inertia ixx="4.335e-06" ixy="0" ixz="0" iyy="4.335e-06" iyz="0" izz="1.92e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
       <material name="block" />
     </visual>
     <collision>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
@@ -260,34 +260,34 @@
   <joint name="fl_shoulder_joint" type="revolute">
     <parent link="front_segment" />
     <child link="fl_shoulder" />
-    <origin xyz="0 0.035 0" rpy="0 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.0471975511966" upper="1.0471975511966" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="0.0 0.035 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.0471975511965976" upper="1.0471975511965976" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <joint name="fl_lift_joint" type="revolute">
     <parent link="fl_shoulder" />
     <child link="fl_foot" />
-    <origin xyz="0 0.03 0" rpy="0 0 0" />
-    <axis xyz="1 0 0" />
-    <limit lower="0" upper="1.5707963267949" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="0.0 0.03 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="1.0 0.0 0.0" />
+    <limit lower="0.0" upper="1.5707963267948966" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <link name="hr_shoulder">
     <inertial>
-      <origin xyz="0 -0.015 0" rpy="0 0 0" />
+      <origin xyz="0.0 -0.015 0.0" rpy="0 0 0" />
       <mass value="0.0167" />
       <inertia ixx="2.0541e-06" ixy="0" ixz="0" iyy="1.6032e-06" iyz="0" izz="2.0541e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 -0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 -0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0 -0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 -0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
@@ -295,19 +295,19 @@
   </link>
   <link name="hr_foot">
     <inertial>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0 0 0" />
       <mass value="0.02" />
       <inertia ixx="4.335e-06" ixy="0" ixz="0" iyy="4.335e-06" iyz="0" izz="1.92e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
       <material name="block" />
     </visual>
     <collision>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
@@ -316,34 +316,34 @@
   <joint name="hr_shoulder_joint" type="revolute">
     <parent link="hind_segment" />
     <child link="hr_shoulder" />
-    <origin xyz="-0.07 -0.035 0" rpy="0 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.0471975511966" upper="1.0471975511966" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="-0.07 -0.035 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.0471975511965976" upper="1.0471975511965976" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <joint name="hr_lift_joint" type="revolute">
     <parent link="hr_shoulder" />
     <child link="hr_foot" />
-    <origin xyz="0 -0.03 0" rpy="0 0 0" />
-    <axis xyz="-1 0 0" />
-    <limit lower="0" upper="1.5707963267949" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="0.0 -0.03 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="-1.0 0.0 0.0" />
+    <limit lower="0.0" upper="1.5707963267948966" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <link name="hl_shoulder">
     <inertial>
-      <origin xyz="0 0.015 0" rpy="0 0 0" />
+      <origin xyz="0.0 0.015 0.0" rpy="0 0 0" />
       <mass value="0.0167" />
       <inertia ixx="2.0541e-06" ixy="0" ixz="0" iyy="1.6032e-06" iyz="0" izz="2.0541e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0 0.015 0.012" rpy="0 0 0" />
+      <origin xyz="0.0 0.015 0.012" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.03 0.024" />
       </geometry>
@@ -351,19 +351,19 @@
   </link>
   <link name="hl_foot">
     <inertial>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0 0 0" />
       <mass value="0.02" />
       <inertia ixx="4.335e-06" ixy="0" ixz="0" iyy="4.335e-06" iyz="0" izz="1.92e-06" />
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
       <material name="block" />
     </visual>
     <collision>
-      <origin xyz="0 0 -0.0225" rpy="0 0 0" />
+      <origin xyz="0.0 0.0 -0.0225" rpy="0.0 0.0 0.0" />
       <geometry>
         <box size="0.024 0.024 0.045" />
       </geometry>
@@ -372,17 +372,17 @@
   <joint name="hl_shoulder_joint" type="revolute">
     <parent link="hind_segment" />
     <child link="hl_shoulder" />
-    <origin xyz="-0.07 0.035 0" rpy="0 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.0471975511966" upper="1.0471975511966" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="-0.07 0.035 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.0471975511965976" upper="1.0471975511965976" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
   <joint name="hl_lift_joint" type="revolute">
     <parent link="hl_shoulder" />
     <child link="hl_foot" />
-    <origin xyz="0 0.03 0" rpy="0 0 0" />
-    <axis xyz="1 0 0" />
-    <limit lower="0" upper="1.5707963267949" effort="0.39" velocity="11.9380520836412" />
+    <origin xyz="0.0 0.03 0.0" rpy="0.0 0.0 0.0" />
+    <axis xyz="1.0 0.0 0.0" />
+    <limit lower="0.0" upper="1.5707963267948966" effort="0.39" velocity="11.938052083641214" />
     <dynamics damping="0.005" friction="0" />
   </joint>
 </robot>

@@ -10,19 +10,19 @@
   </material>
   <link name="link_00">
     <inertial>
-      <origin xyz="-0.015975 0 0" rpy="0 0 0" />
+      <origin xyz="-0.015975 0.0 0.0" rpy="0 0 0" />
       <mass value="0.075" />
-      <inertia ixx="2.41935e-05" ixy="0" ixz="0" iyy="1.8476765625e-05" iyz="0" izz="1.8476765625e-05" />
+      <inertia ixx="2.4193499999999998e-05" ixy="0" ixz="0" iyy="1.8476765624999997e-05" iyz="0" izz="1.8476765624999997e-05" />
     </inertial>
     <visual>
-      <origin xyz="-0.015975 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="-0.015975 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.03195" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="-0.015975 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="-0.015975 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.03195" />
       </geometry>
@@ -30,19 +30,19 @@
   </link>
   <link name="link_01">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -50,19 +50,19 @@
   </link>
   <link name="link_02">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -70,19 +70,19 @@
   </link>
   <link name="link_03">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -90,19 +90,19 @@
   </link>
   <link name="link_04">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -110,19 +110,19 @@
   </link>
   <link name="link_05">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -130,19 +130,19 @@
   </link>
   <link name="link_06">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -150,19 +150,19 @@
   </link>
   <link name="link_07">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -170,19 +170,19 @@
   </link>
   <link name="link_08">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -190,19 +190,19 @@
   </link>
   <link name="link_09">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -210,19 +210,19 @@
   </link>
   <link name="link_10">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -230,19 +230,19 @@
   </link>
   <link name="link_11">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -250,19 +250,19 @@
   </link>
   <link name="link_12">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -270,19 +270,19 @@
   </link>
   <link name="link_13">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -290,19 +290,19 @@
   </link>
   <link name="link_14">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -310,19 +310,19 @@
   </link>
   <link name="link_15">
     <inertial>
-      <origin xyz="0.03195 0 0" rpy="0 0 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0 0 0" />
       <mass value="0.15" />
-      <inertia ixx="4.8387e-05" ixy="0" ixz="0" iyy="7.5233625e-05" iyz="0" izz="7.5233625e-05" />
+      <inertia ixx="4.8386999999999996e-05" ixy="0" ixz="0" iyy="7.523362499999999e-05" iyz="0" izz="7.523362499999999e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.03195 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.03195 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.0639" />
       </geometry>
@@ -330,19 +330,19 @@
   </link>
   <link name="link_16">
     <inertial>
-      <origin xyz="0.015975 0 0" rpy="0 0 0" />
+      <origin xyz="0.015975 0.0 0.0" rpy="0 0 0" />
       <mass value="0.075" />
-      <inertia ixx="2.41935e-05" ixy="0" ixz="0" iyy="1.8476765625e-05" iyz="0" izz="1.8476765625e-05" />
+      <inertia ixx="2.4193499999999998e-05" ixy="0" ixz="0" iyy="1.8476765624999997e-05" iyz="0" izz="1.8476765624999997e-05" />
     </inertial>
     <visual>
-      <origin xyz="0.015975 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.015975 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.03195" />
       </geometry>
       <material name="module" />
     </visual>
     <collision>
-      <origin xyz="0.015975 0 0" rpy="0 1.5707963267949 0" />
+      <origin xyz="0.015975 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.0254" length="0.03195" />
       </geometry>
@@ -352,144 +352,144 @@
   <joint name="joint_01" type="revolute">
     <parent link="link_00" />
     <child link="link_01" />
-    <origin xyz="0 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_02: lateral, centre of module 2 -->
   <joint name="joint_02" type="revolute">
     <parent link="link_01" />
     <child link="link_02" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_03: dorsal, centre of module 3 -->
   <joint name="joint_03" type="revolute">
     <parent link="link_02" />
     <child link="link_03" />
-    <origin xyz="0.0639 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_04: lateral, centre of module 4 -->
   <joint name="joint_04" type="revolute">
     <parent link="link_03" />
     <child link="link_04" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_05: dorsal, centre of module 5 -->
   <joint name="joint_05" type="revolute">
     <parent link="link_04" />
     <child link="link_05" />
-    <origin xyz="0.0639 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_06: lateral, centre of module 6 -->
   <joint name="joint_06" type="revolute">
     <parent link="link_05" />
     <child link="link_06" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_07: dorsal, centre of module 7 -->
   <joint name="joint_07" type="revolute">
     <parent link="link_06" />
     <child link="link_07" />
-    <origin xyz="0.0639 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_08: lateral, centre of module 8 -->
   <joint name="joint_08" type="revolute">
     <parent link="link_07" />
     <child link="link_08" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_09: dorsal, centre of module 9 -->
   <joint name="joint_09" type="revolute">
     <parent link="link_08" />
     <child link="link_09" />
-    <origin xyz="0.0639 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_10: lateral, centre of module 10 -->
   <joint name="joint_10" type="revolute">
     <parent link="link_09" />
     <child link="link_10" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_11: dorsal, centre of module 11 -->
   <joint name="joint_11" type="revolute">
     <parent link="link_10" />
     <child link="link_11" />
-    <origin xyz="0.0639 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_12: lateral, centre of module 12 -->
   <joint name="joint_12" type="revolute">
     <parent link="link_11" />
     <child link="link_12" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_13: dorsal, centre of module 13 -->
   <joint name="joint_13" type="revolute">
     <parent link="link_12" />
     <child link="link_13" />
-    <origin xyz="0.0639 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_14: lateral, centre of module 14 -->
   <joint name="joint_14" type="revolute">
     <parent link="link_13" />
     <child link="link_14" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_15: dorsal, centre of module 15 -->
   <joint name="joint_15" type="revolute">
     <parent link="link_14" />
     <child link="link_15" />
-    <origin xyz="0.0639 0 0" rpy="-1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
   <!-- joint_16: lateral, centre of module 16 -->
   <joint name="joint_16" type="revolute">
     <parent link="link_15" />
     <child link="link_16" />
-    <origin xyz="0.0639 0 0" rpy="1.5707963267949 0 0" />
-    <axis xyz="0 0 1" />
-    <limit lower="-1.5707963267949" upper="1.5707963267949" effort="1.5" velocity="6.17846555205993" />
+    <origin xyz="0.0639 0.0 0.0" rpy="1.5707963267948966 0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.5" velocity="6.178465552059927" />
     <dynamics damping="0.01" friction="0" />
   </joint>
 </robot>
