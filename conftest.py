@@ -14,9 +14,11 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 # Domain ids 1..100 (0 is left to interactive use). Start from the process id so that two
-# test runs on one machine are unlikely to share ids, then step per test.
-_domain_ids = itertools.cycle(range(1, 101))
-for _ in range(os.getpid() % 100):
+# test runs on one machine are unlikely to share ids, then step per test. Runs that must not
+# meet at all (several checkouts tested at once) each take a range: TEST_ROS_DOMAIN_IDS=21-40.
+_lo, _hi = (int(x) for x in os.environ.get("TEST_ROS_DOMAIN_IDS", "1-100").split("-"))
+_domain_ids = itertools.cycle(range(_lo, _hi + 1))
+for _ in range(os.getpid() % (_hi - _lo + 1)):
     next(_domain_ids)
 
 
