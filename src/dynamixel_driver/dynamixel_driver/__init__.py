@@ -8,7 +8,15 @@ Core modules (no rclpy): :mod:`~dynamixel_driver.control_table` (servo models as
 :mod:`dynamixel_driver.node` (imported on its own, so the core loads without rclpy).
 """
 
-from dynamixel_driver.bus import Comm, DynamixelBus, Feedback, Reply, ServoHealth
+from dynamixel_driver.bus import (
+    ArmResult,
+    Comm,
+    DynamixelBus,
+    Feedback,
+    Reply,
+    ServoHealth,
+    ServoStatus,
+)
 from dynamixel_driver.control_table import (
     AX_12A,
     MODELS,
@@ -37,6 +45,7 @@ __all__ = [
     "AX_12A",
     "MODELS",
     "XL_320",
+    "ArmResult",
     "Comm",
     "DynamixelBus",
     "DynamixelError",
@@ -47,6 +56,7 @@ __all__ = [
     "ServoBusEmulator",
     "ServoHealth",
     "ServoModel",
+    "ServoStatus",
     "Trajectory",
     "TrajectoryFollower",
     "effort_from_load",

@@ -24,6 +24,20 @@ Two things of the SDK are bounded or worked around:
 
 A servo that fails ``stale_after`` cycles in a row is *stale*: it leaves the sync read (so it
 costs the others nothing) and is probed with one READ every ``probe_interval_s``.
+
+Everything read is validated before it is believed (:meth:`DynamixelBus._invalid`): a
+status packet with a good checksum/CRC is data only if it carries exactly the bytes asked
+for (the SDK's ``readTxRx`` and ``GroupSyncRead`` slice ``length`` bytes from the packet
+whatever its length field says, so a short reply hands over its own checksum/CRC as data),
+no instruction error (Protocol 1.0 bits checksum, range, angle limit, instruction;
+Protocol 2.0 error number), and values inside the model's ranges (position 0..max tick).
+Alarm bits (Protocol 1.0 overload / overheating / input voltage, the Protocol 2.0 alert)
+describe the servo, not the reply: the data stays valid and the alarm is reported. A
+rejected reply is counted by reason in :attr:`ServoHealth.invalid_replies`; feedback keeps
+the servo's last valid values, marked ``valid=False`` with their age in cycles.
+
+Torque goes on only through :meth:`DynamixelBus.arm`: present position read and validated,
+Goal Position written to it and read back, then Torque Enable, confirmed.
 """
 
 from __future__ import annotations
@@ -35,7 +49,7 @@ import termios
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import dynamixel_sdk as sdk
@@ -58,18 +72,30 @@ from dynamixel_driver.units import (
 
 __all__ = [
     "ALARM_FLAGS",
+    "INVALID_REASONS",
+    "ArmResult",
     "BoundedPortHandler",
     "Comm",
     "DynamixelBus",
     "Feedback",
     "Reply",
     "ServoHealth",
+    "ServoStatus",
 ]
 
 # Flags that mean the servo itself is in trouble (alarm conditions), as opposed to flags
 # about an instruction it received (checksum, range, ...).
 ALARM_FLAGS = frozenset({"overload", "overheating", "input_voltage"})
 _PORT_ERRORS = (OSError, serial.SerialException, termios.error)
+
+# Why a reply that came back intact (checksum/CRC right) was still not taken as data.
+INVALID_REASONS = ("length", "error_status", "out_of_range")
+# Protocol 1.0 error bits about the instruction (not the servo's condition): angle limit,
+# range, checksum, instruction (e-manual, Protocol 1.0 "Status Packet"). The other bits
+# (input voltage 0x01, overheating 0x04, overload 0x20) are alarms: the data is still good.
+_P1_INSTRUCTION_ERRORS = 0x02 | 0x08 | 0x10 | 0x40
+# Present Speed / Present Load: 10 bits of magnitude and the direction bit 10 (e-manual).
+_SPEED_LOAD_MAX = 2047
 
 
 class Comm(enum.Enum):
@@ -111,10 +137,22 @@ class Reply:
     data: bytes = b""
     error: int = 0
     flags: tuple[str, ...] = ()
+    invalid: str = ""  # "" or one of INVALID_REASONS: the servo answered, the answer is unusable
 
     @property
     def ok(self) -> bool:
-        return self.comm is Comm.OK
+        """The servo answered and its answer passed validation."""
+        return self.comm is Comm.OK and not self.invalid
+
+    @property
+    def reason(self) -> str:
+        """Why the reply is not ``ok`` ("" when it is)."""
+        if self.comm is not Comm.OK:
+            return self.comm.value
+        if self.invalid:
+            detail = ",".join(self.flags) if self.invalid == "error_status" else ""
+            return self.invalid + (f" ({detail})" if detail else "")
+        return ""
 
     @property
     def value(self) -> int:
@@ -139,6 +177,50 @@ class Feedback:
     effort: float  # signed fraction of the maximum torque
     voltage_v: float
     flags: tuple[str, ...] = ()
+    valid: bool = True  # this cycle's reply passed validation; False: older values, see age
+    age_cycles: int = 0  # 0 when fresh, else the servo's failed reads since these values
+
+
+@dataclass(frozen=True)
+class ArmResult:
+    """Outcome of :meth:`DynamixelBus.arm` for one servo."""
+
+    ok: bool
+    reason: str  # "" when ok, else what failed, e.g. "present position unreadable (timeout)"
+    position_ticks: int | None  # the goal written (= present position), None if not read
+
+
+@dataclass(frozen=True)
+class ServoStatus:
+    """What :meth:`DynamixelBus.read_status` found: torque, alarms, temperature, voltage."""
+
+    torque_enabled: bool | None  # None: could not be read
+    alarms: tuple[str, ...]  # from the error byte / Hardware Error Status, e.g. ("overload",)
+    temperature_c: float | None
+    temperature_limit_c: float | None
+    voltage_v: float | None
+    voltage_range_v: tuple[float, float] | None
+    torque_limit: int | None = None  # 0 after an AX-12A alarm shutdown
+    reason: str = ""  # why the status could not be read ("" when it was)
+
+    @property
+    def condition_present(self) -> tuple[str, ...]:
+        """Reasons a reboot must be refused: the condition behind an alarm is still there.
+
+        Temperature over its limit (e-manual "Temperature Limit": the overheating alarm
+        condition) or voltage outside Min/Max Voltage Limit (the input-voltage condition);
+        a status that could not be read is a reason too (nothing says the condition is gone).
+        """
+        if self.reason:
+            return (f"status unreadable ({self.reason})",)
+        out = []
+        t, t_max = self.temperature_c, self.temperature_limit_c
+        if t is not None and t_max is not None and t > t_max:
+            out.append(f"temperature {t:g} C over its limit {t_max:g} C")
+        v, v_range = self.voltage_v, self.voltage_range_v
+        if v is not None and v_range is not None and not v_range[0] <= v <= v_range[1]:
+            out.append(f"voltage {v:.1f} V outside {v_range[0]:.1f}..{v_range[1]:.1f} V")
+        return tuple(out)
 
 
 @dataclass
@@ -152,6 +234,10 @@ class ServoHealth:
     timeouts: int = 0
     corrupt: int = 0
     status_errors: int = 0
+    invalid_replies: dict[str, int] = field(
+        default_factory=lambda: dict.fromkeys(INVALID_REASONS, 0)
+    )  # replies that came back intact but were rejected, by reason (INVALID_REASONS)
+    reads_since_valid: int = 0  # failed feedback reads since the last valid one
     consecutive_failures: int = 0
     stale: bool = False
     flags: tuple[str, ...] = ()
@@ -161,6 +247,12 @@ class ServoHealth:
     last_feedback: Feedback | None = None
     next_probe: float = 0.0
     recent: deque[bool] = field(default_factory=lambda: deque(maxlen=100))
+    last_status: ServoStatus | None = None
+
+    @property
+    def invalid(self) -> int:
+        """All rejected replies (the sum of :attr:`invalid_replies`)."""
+        return sum(self.invalid_replies.values())
 
     @property
     def reply_ratio(self) -> float:
@@ -218,7 +310,10 @@ class _SyncRead(sdk.GroupSyncRead):
             rx, result = self.ph.rxPacket(self.port, False)
             dxl_id = rx[4] if len(rx) > 8 else None
             if result == sdk.COMM_SUCCESS and dxl_id in pending:
-                self.data_dict[dxl_id] = list(rx[9 : 9 + self.data_length])
+                # the bytes the packet carries (its length field less instruction, error and
+                # CRC), not data_length bytes whatever came: a short reply is seen as short
+                carried = max(sdk.DXL_MAKEWORD(rx[5], rx[6]) - 4, 0)
+                self.data_dict[dxl_id] = list(rx[9 : 9 + carried])
                 self.errors[dxl_id] = rx[8]
                 self.results[dxl_id] = result
                 pending.discard(dxl_id)
@@ -366,19 +461,95 @@ class DynamixelBus:
                 flags += self._hardware_error(dxl_id)
         return Reply(comm, bytes(data) if comm is Comm.OK else b"", error, flags)
 
+    @staticmethod
+    def _instruction_error(model: ServoModel, error: int) -> bool:
+        """The status error byte says the instruction failed (not merely an alarm)."""
+        if model.protocol == 1.0:
+            return bool(error & _P1_INSTRUCTION_ERRORS)
+        return bool(error & 0x7F)  # the error number; bit 7 is the alert
+
+    def _raw_read(self, dxl_id: int, address: int, length: int) -> tuple[bytes, int, int]:
+        """READ instruction through the SDK's packet handler; the data the reply *carries*.
+
+        ``PacketHandler.readTxRx`` slices ``length`` bytes from the status packet whatever
+        its length field says, so the data of a short reply ends with its own checksum/CRC.
+        Here the packet's length field decides: a short reply gives short data.
+        """
+        h = self.health[dxl_id]
+        ph = self._ph[h.model.protocol]
+        if h.model.protocol == 1.0:  # FF FF ID LEN=4 READ ADDR N CK (e-manual, Protocol 1.0)
+            tx = [0, 0, dxl_id, 4, sdk.INST_READ, address & 0xFF, length & 0xFF, 0]
+        else:  # FF FF FD 00 ID LEN=7 0 READ A_L A_H N_L N_H CRC CRC (Protocol 2.0)
+            tx = [0, 0, 0, 0, dxl_id, 7, 0, sdk.INST_READ]
+            tx += [address & 0xFF, address >> 8, length & 0xFF, length >> 8, 0, 0]
+        rx, result, _ = self._call(
+            ph.txRxPacket, self._port, tx, reply_delay_ms=self._delay_ms(dxl_id)
+        )
+        if result != sdk.COMM_SUCCESS or not rx:
+            return b"", result, 0
+        if h.model.protocol == 1.0:  # FF FF ID LEN ERR P.. CK: LEN = params + 2
+            return bytes(rx[5 : 5 + max(rx[3] - 2, 0)]), result, rx[4]
+        carried = max(sdk.DXL_MAKEWORD(rx[5], rx[6]) - 4, 0)  # LEN = params + 4
+        return bytes(rx[9 : 9 + carried]), result, rx[8]
+
     def _hardware_error(self, dxl_id: int) -> tuple[str, ...]:
         h = self.health[dxl_id]
         if not h.model.has("hardware_error_status"):
             return ("alert",)
         f = h.model.field("hardware_error_status")
-        ph = self._ph[2.0]
-        data, result, _ = self._call(
-            ph.readTxRx, self._port, dxl_id, f.address, 1, reply_delay_ms=self._delay_ms(dxl_id)
-        )
-        if result != sdk.COMM_SUCCESS:
+        data, result, error = self._raw_read(dxl_id, f.address, 1)
+        if result != sdk.COMM_SUCCESS or len(data) != 1 or self._instruction_error(h.model, error):
             return ("alert",)
         h.hardware_error = data[0]
         return decode_hardware_error(h.model.hardware_error_bits, data[0]) or ("alert",)
+
+    def _value_range(self, model: ServoModel, name: str) -> tuple[int, int] | None:
+        """Range a value read back from item ``name`` must be in (None: any value fits)."""
+        if name in ("present_position", "goal_position"):
+            return 0, model.position_max_ticks
+        if name in ("present_speed", "present_load"):
+            return 0, _SPEED_LOAD_MAX
+        f = model.field(name)
+        if f.min is not None and f.max is not None:
+            return f.min, f.max
+        return None
+
+    def _invalid(self, dxl_id: int, reply: Reply, start: int, length: int) -> str:
+        """Why a READ reply of ``length`` bytes from ``start`` is not data ("" if it is).
+
+        Checked: the length the packet carries, the instruction error of its status byte,
+        and each whole control-table item in it against its range.
+        """
+        if reply.comm is not Comm.OK:
+            return ""
+        model = self.health[dxl_id].model
+        if len(reply.data) != length:
+            return "length"
+        if self._instruction_error(model, reply.error):
+            return "error_status"
+        d = reply.data
+        for f in model.fields:
+            if start <= f.address and f.end <= start + length:
+                bounds = self._value_range(model, f.name)
+                if bounds is not None:
+                    v = int.from_bytes(d[f.address - start : f.end - start], "little")
+                    if not bounds[0] <= v <= bounds[1]:
+                        return "out_of_range"
+        return ""
+
+    def read_block(self, dxl_id: int, start: int, length: int) -> Reply:
+        """READ of ``length`` bytes from address ``start``, validated (:meth:`_invalid`).
+
+        A reply that is intact but not usable comes back with ``invalid`` set (``ok`` is
+        False, its data kept for inspection) and is counted in ``invalid_replies``.
+        """
+        data, result, error = self._raw_read(dxl_id, start, length)
+        reply = self._reply(dxl_id, data, result, error)
+        reason = self._invalid(dxl_id, reply, start, length)
+        if reason:
+            self.health[dxl_id].invalid_replies[reason] += 1
+            reply = replace(reply, invalid=reason)
+        return reply
 
     def ping(self, dxl_id: int) -> Reply:
         """PING; ``value`` of the reply is the model number."""
@@ -390,19 +561,9 @@ class DynamixelBus:
         return self._reply(dxl_id, model_number.to_bytes(2, "little"), result, error)
 
     def read(self, dxl_id: int, name: str) -> Reply:
-        """READ of one control-table item (by name, from the servo's model)."""
-        h = self.health[dxl_id]
-        f = h.model.field(name)
-        ph = self._ph[h.model.protocol]
-        data, result, error = self._call(
-            ph.readTxRx,
-            self._port,
-            dxl_id,
-            f.address,
-            f.size,
-            reply_delay_ms=self._delay_ms(dxl_id),
-        )
-        return self._reply(dxl_id, data, result, error)
+        """READ of one control-table item (by name, from the servo's model), validated."""
+        f = self.health[dxl_id].model.field(name)
+        return self.read_block(dxl_id, f.address, f.size)
 
     def write(self, dxl_id: int, name: str, value: int) -> Reply:
         """WRITE of one control-table item, waiting for the status packet."""
@@ -423,10 +584,17 @@ class DynamixelBus:
             data,
             reply_delay_ms=self._delay_ms(dxl_id),
         )
-        return self._reply(dxl_id, b"", result, error)
+        reply = self._reply(dxl_id, b"", result, error)
+        if reply.comm is Comm.OK and self._instruction_error(h.model, error):
+            reply = replace(reply, invalid="error_status")  # not done: range, angle limit, ...
+        return reply
 
     def set_torque(self, enabled: bool, ids: Iterable[int] | None = None) -> dict[int, Reply]:
-        """Torque Enable on (or off) for ``ids`` (default all); one WRITE each."""
+        """Torque Enable on (or off) for ``ids`` (default all); one WRITE each.
+
+        Torque *on* this way makes each servo chase whatever Goal Position its RAM holds
+        (left by an earlier run or another program): use :meth:`arm` to turn torque on.
+        """
         ids = list(self.entries) if ids is None else list(ids)
         return {i: self.write(i, "torque_enable", int(bool(enabled))) for i in ids}
 
@@ -473,7 +641,14 @@ class DynamixelBus:
                 raise DynamixelError(f"sync write on {self.device} failed: {_comm(result).value}")
 
     def read_feedback(self) -> dict[int, Feedback]:
-        """Feedback of every servo that answered this cycle (stale ones only when probed)."""
+        """Feedback of every servo that answered this cycle (stale ones only when probed).
+
+        Only replies that pass validation (:meth:`_invalid`: length, instruction error, value
+        ranges) give fresh feedback (``valid=True``, ``age_cycles=0``). A servo whose reply
+        came back intact but was rejected is counted in ``invalid_replies`` and appears with
+        its last valid feedback, ``valid=False`` and ``age_cycles`` the failed reads since
+        (a servo never read validly is absent); a servo that did not answer is absent.
+        """
         now = self._clock()
         out: dict[int, Feedback] = {}
         groups: dict[tuple[int, int], list[int]] = {}
@@ -505,38 +680,49 @@ class DynamixelBus:
                 reply = self._reply(
                     dxl_id, group.data_dict.get(dxl_id, []), r, group.errors.get(dxl_id, 0)
                 )
-                self._record(dxl_id, reply, start, out)
+                self._record(dxl_id, reply, start, length, out)
         return out
 
     def _single_feedback(self, dxl_id: int, out: dict[int, Feedback]) -> None:
-        h = self.health[dxl_id]
-        start, length = h.model.feedback_block
-        ph = self._ph[h.model.protocol]
-        data, result, error = self._call(
-            ph.readTxRx, self._port, dxl_id, start, length, reply_delay_ms=self._delay_ms(dxl_id)
-        )
-        self._record(dxl_id, self._reply(dxl_id, data, result, error), start, out)
+        start, length = self.health[dxl_id].model.feedback_block
+        data, result, error = self._raw_read(dxl_id, start, length)
+        self._record(dxl_id, self._reply(dxl_id, data, result, error), start, length, out)
 
-    def _record(self, dxl_id: int, reply: Reply, start: int, out: dict[int, Feedback]) -> None:
+    def _failed(self, h: ServoHealth) -> None:
+        h.recent.append(False)
+        h.reads_since_valid += 1
+        h.consecutive_failures += 1
+        if h.consecutive_failures >= self.stale_after and not h.stale:
+            h.stale = True
+            h.next_probe = self._clock() + self.probe_interval_s
+
+    def _record(
+        self, dxl_id: int, reply: Reply, start: int, length: int, out: dict[int, Feedback]
+    ) -> None:
         h = self.health[dxl_id]
         h.attempts += 1
-        h.recent.append(reply.ok)
-        if not reply.ok:
+        if reply.comm is not Comm.OK:
             h.timeouts += reply.comm is Comm.TIMEOUT
             h.corrupt += reply.comm is Comm.CORRUPT
-            h.consecutive_failures += 1
-            if h.consecutive_failures >= self.stale_after and not h.stale:
-                h.stale = True
-                h.next_probe = self._clock() + self.probe_interval_s
+            self._failed(h)
             return
         h.replies += 1
-        h.consecutive_failures = 0
-        h.stale = False
         h.flags = reply.flags
         h.alarms_seen |= set(reply.flags) & ALARM_FLAGS
         h.status_errors += bool(reply.flags)
         if h.model.protocol == 2.0 and not reply.error & P2_ALERT:
             h.hardware_error = 0
+        reason = self._invalid(dxl_id, reply, start, length)
+        if reason:  # intact, but not data: keep the last valid values, marked old
+            h.invalid_replies[reason] += 1
+            self._failed(h)
+            if h.last_feedback is not None:
+                out[dxl_id] = replace(h.last_feedback, valid=False, age_cycles=h.reads_since_valid)
+            return
+        h.recent.append(True)
+        h.reads_since_valid = 0
+        h.consecutive_failures = 0
+        h.stale = False
         m, e, d = h.model, h.entry, reply.data
 
         def item(name: str) -> int:
@@ -562,3 +748,140 @@ class DynamixelBus:
         )
         h.last_feedback = fb
         out[dxl_id] = fb
+
+    # ------------------------------------------------------------------ arming, supervision
+    def arm(
+        self,
+        ids: Iterable[int] | None = None,
+        moving_speed: Mapping[int, int] | None = None,
+        *,
+        tolerance_ticks: int = 2,
+        attempts: int = 3,
+    ) -> dict[int, ArmResult]:
+        """Torque on without a jump: per servo, goal = present position first, verified.
+
+        For each servo, in order (each step a WRITE/READ with its status packet):
+
+        1. READ Present Position, validated (length, no instruction error, 0..max tick);
+        2. WRITE Moving Speed from ``moving_speed`` (raw register value, e.g.
+           :func:`~dynamixel_driver.units.moving_speed_from_rad_s`) where given and the model
+           has the item, so the servo's own speed limit is in force before it can move;
+        3. WRITE Goal Position = that present position;
+        4. READ Goal Position .. Present Position in one block (validated): the goal must be
+           what was written and the present position still within ``tolerance_ticks`` of it
+           (a joint moved by hand or sagging while limp is read again, up to ``attempts``
+           times);
+        5. WRITE Torque Enable = 1, then READ it back.
+
+        A servo is armed (``ok``) only when every step succeeded; otherwise torque is not
+        enabled by this call (step 5 not reached) or, if step 5's confirmation failed, the
+        goal it would hold is its present position. ``reason`` says which step failed.
+        Cost: 5-6 transactions a servo (about 2-4 ms each in Python at 1 Mbps); meant for
+        start, torque-on requests and recovery, not for the control cycle.
+        """
+        ids = list(self.entries) if ids is None else list(ids)
+        return {
+            i: self._arm_one(i, (moving_speed or {}).get(i), tolerance_ticks, attempts) for i in ids
+        }
+
+    def _arm_one(
+        self, dxl_id: int, speed: int | None, tolerance_ticks: int, attempts: int
+    ) -> ArmResult:
+        m = self.health[dxl_id].model
+        if speed is not None and m.has("moving_speed"):
+            reply = self.write(dxl_id, "moving_speed", int(speed))
+            if not reply.ok:
+                return ArmResult(False, f"moving speed not written ({reply.reason})", None)
+        goal_f, present_f = m.field("goal_position"), m.field("present_position")
+        start = min(goal_f.address, present_f.address)
+        length = max(goal_f.end, present_f.end) - start
+        present = self.read(dxl_id, "present_position")
+        if not present.ok:
+            return ArmResult(False, f"present position unreadable ({present.reason})", None)
+        target = present.value
+        for _ in range(max(int(attempts), 1)):
+            reply = self.write(dxl_id, "goal_position", target)
+            if not reply.ok:
+                return ArmResult(False, f"goal {target} not written ({reply.reason})", target)
+            back = self.read_block(dxl_id, start, length)
+            if not back.ok:
+                return ArmResult(False, f"goal not read back ({back.reason})", target)
+            goal = int.from_bytes(back.data[goal_f.address - start : goal_f.end - start], "little")
+            now = int.from_bytes(
+                back.data[present_f.address - start : present_f.end - start], "little"
+            )
+            if goal != target:
+                return ArmResult(False, f"goal read back {goal}, written {target}", target)
+            if abs(now - target) <= tolerance_ticks:
+                break
+            target = now  # it moved while limp: follow it and verify again
+        else:
+            return ArmResult(False, f"position still moving ({now} vs goal {target})", target)
+        reply = self.write(dxl_id, "torque_enable", 1)
+        if not reply.ok:
+            return ArmResult(False, f"torque enable not confirmed ({reply.reason})", target)
+        torque = self.read(dxl_id, "torque_enable")
+        if not torque.ok or torque.value != 1:
+            why = torque.reason if not torque.ok else f"reads {torque.value}"
+            return ArmResult(False, f"torque enable not confirmed ({why})", target)
+        return ArmResult(True, "", target)
+
+    def read_status(self, ids: Iterable[int] | None = None) -> dict[int, ServoStatus]:
+        """Torque Enable, alarms, temperature and voltage with their limits, per servo.
+
+        One READ per servo of the block from Temperature Limit to Present Temperature (and
+        Hardware Error Status on models that have it): 33 bytes on the AX-12A (address
+        11-43), 39 on the XL-320 (12-50), validated like feedback. On the line that is
+        8 + 6 + 33 = 47 bytes (0.47 ms at 1 Mbps) for an AX-12A and 14 + 11 + 39 = 64 bytes
+        (0.64 ms) for an XL-320, plus the servo's return delay and the Python of one SDK
+        transaction (about 1-2 ms here). Call it at a low rate, a few servos at a time
+        (round robin), not every control cycle. Alarms come from the status error byte
+        (Protocol 1.0) and Hardware Error Status (Protocol 2.0); limits are read each time
+        (EEPROM, so they may have been changed by another tool).
+        """
+        ids = list(self.entries) if ids is None else list(ids)
+        out = {}
+        for dxl_id in ids:
+            status = self._status_one(dxl_id)
+            self.health[dxl_id].last_status = status
+            out[dxl_id] = status
+        return out
+
+    def _status_one(self, dxl_id: int) -> ServoStatus:
+        m = self.health[dxl_id].model
+        names = [
+            "temperature_limit",
+            "min_voltage_limit",
+            "max_voltage_limit",
+            "torque_enable",
+            "torque_limit",
+            "present_voltage",
+            "present_temperature",
+        ]
+        if m.has("hardware_error_status"):
+            names.append("hardware_error_status")
+        fs = {n: m.field(n) for n in names}
+        start = min(f.address for f in fs.values())
+        length = max(f.end for f in fs.values()) - start
+        reply = self.read_block(dxl_id, start, length)
+        if not reply.ok:
+            return ServoStatus(None, (), None, None, None, None, None, reply.reason)
+        v = {
+            n: int.from_bytes(reply.data[f.address - start : f.end - start], "little")
+            for n, f in fs.items()
+        }
+        alarms = set(reply.flags) & ALARM_FLAGS
+        if "hardware_error_status" in v:
+            alarms |= set(decode_hardware_error(m.hardware_error_bits, v["hardware_error_status"]))
+        return ServoStatus(
+            torque_enabled=bool(v["torque_enable"]),
+            alarms=tuple(sorted(alarms)),
+            temperature_c=float(v["present_temperature"]),
+            temperature_limit_c=float(v["temperature_limit"]),
+            voltage_v=volts_from_raw(v["present_voltage"]),
+            voltage_range_v=(
+                volts_from_raw(v["min_voltage_limit"]),
+                volts_from_raw(v["max_voltage_limit"]),
+            ),
+            torque_limit=v["torque_limit"],
+        )
