@@ -23,9 +23,17 @@ What it does (ROBOTIS e-manual, Protocol 1.0 and 2.0 pages and the two control t
   no-load speed when Moving Speed is 0) that can be switched off so an external physics
   engine sets the present positions instead (:attr:`ServoBusEmulator.motion_model`).
 - Fault injection per servo: no answer, corrupted checksum/CRC, overload / overheating /
-  input-voltage alarms (with the e-manual's alarm shutdown: Torque Limit becomes 0); and a
-  port that disappears and comes back (:meth:`ServoBusEmulator.disconnect`,
-  :meth:`ServoBusEmulator.reconnect`), behind a stable symlink like a udev name.
+  input-voltage alarms (with the e-manual's alarm shutdown: Torque Limit becomes 0), and
+  replies that are intact (checksum/CRC right) but wrong: short (fewer data bytes than
+  asked), with an error byte set, or with a position outside the tick range; settable
+  present temperature and voltage; a stale Goal Position left in RAM with torque off.
+  Bus faults: a port that disappears and comes back (:meth:`ServoBusEmulator.disconnect`,
+  :meth:`ServoBusEmulator.reconnect`), behind a stable symlink like a udev name, and a
+  brown-out (:meth:`ServoBusEmulator.brownout`: all servos silent, then back with their
+  RAM at power-on values, torque off).
+- A thread-safe snapshot of all present positions (:meth:`ServoBusEmulator.present_positions`)
+  for sampling from a test thread, and each servo's position envelope since a reset
+  (:meth:`EmulatedServo.position_envelope`), updated at every motion step.
 
 Limitations: a servo that is silent in the middle of a SYNC_READ does not stop the servos
 after it (a real bus may stay silent); Protocol 1.0 BULK_READ (MX series only) is not
@@ -156,7 +164,18 @@ class EmulatedServo:
         self._power_on(dxl_id)
         self.responsive = True  #: False: the servo ignores everything (unplugged, dead)
         self.corrupt_replies = False  #: True: every status packet has a wrong checksum/CRC
+        #: n: replies to READ / SYNC_READ / BULK_READ carry only the first n data bytes asked
+        #: (a correct checksum/CRC over the short packet); None: off
+        self.short_replies: int | None = None
+        #: OR'd into the error byte of replies to READ / SYNC_READ / BULK_READ (0: off), e.g.
+        #: 0x08 range (Protocol 1.0; bits above 0x7F are not valid there) or 0x01 result
+        #: fail (Protocol 2.0 error number); the data is sent as usual
+        self.error_status = 0
+        #: raw value sent in place of Present Position in read replies (e.g. 0xFFFF); None: off
+        self.out_of_range_position: int | None = None
         self.motion_model = True  #: False: present position is set from outside only
+        self.powered = True  #: False during a brown-out: silent, RAM lost
+        self._envelope = (self._position, self._position)
         self._alarms: set[str] = set()
         self._registered: tuple[int, bytes] | None = None
 
@@ -175,6 +194,8 @@ class EmulatedServo:
                 value = round(self._position)
             elif f.name == "torque_limit":
                 value = self._get("max_torque")
+            elif f.name in ("present_voltage", "present_temperature") and ram_only:
+                value = self._get(f.name)  # measured, not stored: a reset leaves it as it is
             elif f.name == "present_voltage":
                 value = m.nominal_voltage_x10
             elif f.name == "present_temperature":
@@ -205,6 +226,7 @@ class EmulatedServo:
             self._put(f, int(value))
             if name == "present_position":
                 self._position = float(value)
+                self._widen_envelope()
 
     def read_bytes(self, address: int, length: int) -> bytes:
         with self._lock:
@@ -234,6 +256,40 @@ class EmulatedServo:
     @property
     def torque_enabled(self) -> bool:
         return bool(self.get("torque_enable"))
+
+    @property
+    def temperature_c(self) -> int:
+        """Present Temperature (deg C); settable, e.g. a hot servo for reboot refusal."""
+        return self.get("present_temperature")
+
+    @temperature_c.setter
+    def temperature_c(self, value: int) -> None:
+        self.set("present_temperature", int(value))
+
+    @property
+    def voltage_v(self) -> float:
+        """Present Voltage (V, 0.1 V resolution); settable."""
+        return self.get("present_voltage") / 10.0
+
+    @voltage_v.setter
+    def voltage_v(self, value: float) -> None:
+        self.set("present_voltage", round(value * 10))
+
+    def position_envelope(self, reset: bool = False) -> tuple[float, float]:
+        """(lowest, highest) present position in ticks since the last reset.
+
+        Updated at every motion step (every 2 ms) and every write from outside, so a lurch
+        cannot fall between two samples; ``reset=True`` starts a new envelope at the
+        current position (and returns that).
+        """
+        with self._lock:
+            if reset:
+                self._envelope = (self._position, self._position)
+            return self._envelope
+
+    def _widen_envelope(self) -> None:
+        lo, hi = self._envelope
+        self._envelope = (min(lo, self._position), max(hi, self._position))
 
     @property
     def torque_limit(self) -> int:
@@ -299,6 +355,9 @@ class EmulatedServo:
             self._alarms.clear()
             self.responsive = True
             self.corrupt_replies = False
+            self.short_replies = None
+            self.error_status = 0
+            self.out_of_range_position = None
             self._put(self.model.field("present_temperature"), self.model.nominal_temperature_c)
             self._put(self.model.field("present_voltage"), self.model.nominal_voltage_x10)
             self._put(self.model.field("present_load"), 0)
@@ -329,14 +388,17 @@ class EmulatedServo:
                 if active:
                     self._position = float(goal)
                     self._put(m.field("present_position"), goal)
+                    self._widen_envelope()
                 return
             units = self._get("moving_speed") & 0x3FF
             rpm = m.no_load_rpm if units == 0 else min(units * m.rpm_per_speed_unit, m.no_load_rpm)
             ticks_per_s = rpm * 2.0 * 3.141592653589793 / 60.0 / m.rad_per_tick
             move = max(min(error, ticks_per_s * dt), -ticks_per_s * dt)
             self._position += move
+            self._widen_envelope()
             if abs(goal - self._position) < 0.5:  # arrived: at the goal and still, in one step
                 self._position = float(goal)
+                self._widen_envelope()
                 self._put(m.field("present_position"), goal)
                 self._put(m.field("present_speed"), 0)
                 self._put(m.field("moving"), 0)
@@ -407,12 +469,22 @@ class EmulatedServo:
     def _table_read(self, address: int, length: int) -> bytes | None:
         if address + length > len(self.table) or length == 0:
             return None
-        return bytes(self.table[address : address + length])
+        data = bytearray(self.table[address : address + length])
+        f = self.model.field("present_position")
+        if (
+            self.out_of_range_position is not None
+            and address <= f.address < f.end <= address + length
+        ):
+            value = self.out_of_range_position % 256**f.size
+            data[f.address - address : f.end - address] = value.to_bytes(f.size, "little")
+        if self.short_replies is not None:
+            data = data[: max(self.short_replies, 0)]
+        return bytes(data)
 
     def handle(self, pkt: P.Packet, *, broadcast: bool) -> bytes | None:
         """Execute an instruction addressed to this servo; the status packet, if any."""
         with self._lock:
-            if not self.responsive:
+            if not self.responsive or not self.powered:
                 return None
             if pkt.protocol == 1.0:
                 return self._handle_p1(pkt, broadcast)
@@ -432,7 +504,9 @@ class EmulatedServo:
             data = self._table_read(prm[0], prm[1])
             if broadcast or level < 1:
                 return None
-            return self._reply_p1(_P1_ERR_RANGE) if data is None else self._reply_p1(0, data)
+            if data is None:
+                return self._reply_p1(_P1_ERR_RANGE)
+            return self._reply_p1(self.error_status, data)
         if inst in (P.INST_WRITE, P.INST_REG_WRITE) and len(prm) >= 2:
             if inst == P.INST_WRITE:
                 err = self.host_write(prm[0], prm[1:])
@@ -470,7 +544,9 @@ class EmulatedServo:
             data = self._table_read(address, length)
             if broadcast or level < 1:
                 return None
-            return self._reply_p2(_P2_ERR_ACCESS) if data is None else self._reply_p2(0, data)
+            if data is None:
+                return self._reply_p2(_P2_ERR_ACCESS)
+            return self._reply_p2(self.error_status, data)
         if inst in (P.INST_WRITE, P.INST_REG_WRITE) and len(prm) >= 3:
             address = prm[0] | prm[1] << 8
             if inst == P.INST_WRITE:
@@ -503,10 +579,24 @@ class EmulatedServo:
     def sync_read_reply(self, address: int, length: int) -> bytes | None:
         """Status packet answering a SYNC_READ or BULK_READ slot (Protocol 2.0)."""
         with self._lock:
-            if not self.responsive or self._level() < 1:
+            if not self.responsive or not self.powered or self._level() < 1:
                 return None
             data = self._table_read(address, length)
-            return self._reply_p2(_P2_ERR_ACCESS) if data is None else self._reply_p2(0, data)
+            if data is None:
+                return self._reply_p2(_P2_ERR_ACCESS)
+            return self._reply_p2(self.error_status, data)
+
+    def power_loss(self) -> None:
+        """Servo power gone: silent, limp (torque off) until :meth:`power_back`."""
+        with self._lock:
+            self.powered = False
+            self._put(self.model.field("torque_enable"), 0)
+
+    def power_back(self) -> None:
+        """Servo power back: RAM at its power-on values (torque off, goal = present)."""
+        with self._lock:
+            self.powered = True
+            self.reboot()
 
 
 def _normalise_specs(servos: Any, port: str | None) -> list[tuple[int, ServoModel, Any]]:
@@ -598,6 +688,7 @@ class ServoBusEmulator:
         self._parser = P.StreamParser()
         self._outbox: deque[tuple[float, bytes]] = deque()
         self._bus_free = 0.0
+        self._brownout_until: float | None = None
         self.rx_log: deque[P.Packet] = deque(maxlen=1000)  #: packets received, newest last
         self.packets_received = 0
         self.replies_sent = 0
@@ -686,6 +777,37 @@ class ServoBusEmulator:
             if self._master is None:
                 self._open_pty()
 
+    def brownout(self, duration_s: float) -> None:
+        """Servo power drops for ``duration_s`` while the USB adapter stays up.
+
+        Returns at once. Every servo goes silent and limp (torque off) and ignores writes;
+        after ``duration_s`` they answer again with their RAM at power-on values: Torque
+        Enable 0, Goal Position = present position, Moving Speed 0, Torque Limit = Max
+        Torque (EEPROM kept), as after a real power cycle. Alarms whose condition is still
+        there come back. :attr:`browned_out` tells whether it is still going on.
+        """
+        with self._lock:
+            self._brownout_until = time.perf_counter() + float(duration_s)
+            for s in self._servos:
+                s.power_loss()
+
+    @property
+    def browned_out(self) -> bool:
+        with self._lock:
+            return self._brownout_until is not None
+
+    def _end_brownout(self, now: float) -> None:
+        with self._lock:
+            if self._brownout_until is not None and now >= self._brownout_until:
+                self._brownout_until = None
+                for s in self._servos:
+                    s.power_back()
+
+    def present_positions(self) -> dict[int, int]:
+        """Every servo's Present Position (ticks), read under the bus lock: one instant."""
+        with self._lock:
+            return {s.id: s.present_position_ticks for s in self._servos}
+
     def _open_pty(self) -> None:
         master, slave = os.openpty()
         tty.setraw(slave)  # no echo, no line discipline: bytes pass as they are
@@ -741,6 +863,8 @@ class ServoBusEmulator:
             if self._parser.pending and now - last_rx > _STALE_PARTIAL_S:
                 self._parser.reset()
             if now - last_step >= _MOTION_PERIOD_S:
+                if self._brownout_until is not None:
+                    self._end_brownout(now)
                 for s in self._servos:
                     s.step(now - last_step)
                 last_step = now
@@ -840,7 +964,7 @@ class ServoBusEmulator:
             address, length, body = prm[0] | prm[1] << 8, prm[2] | prm[3] << 8, prm[4:]
         for k in range(0, len(body) - length, length + 1):
             s = self._find(servos, body[k])
-            if s is not None and s.responsive:
+            if s is not None and s.responsive and s.powered:
                 s.host_write(address, body[k + 1 : k + 1 + length])
 
 

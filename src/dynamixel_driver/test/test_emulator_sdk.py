@@ -262,3 +262,101 @@ def test_construction_errors() -> None:
         _ = ServoBusEmulator([(1, "XL-320", 2.0)]).port_name
     with pytest.raises(DynamixelError, match="unknown alarm"):
         ServoBusEmulator([(1, "XL-320", 2.0)]).servo(1).inject("fire")
+
+
+def _read_packet(port: sdk.PortHandler, ph: sdk.PacketHandler, dxl_id: int, address: int, n: int):
+    """The SDK's own READ transaction, returning the whole status packet it parsed."""
+    if ph is P1:
+        tx = [0, 0, dxl_id, 4, sdk.INST_READ, address, n, 0]
+    else:
+        tx = [0, 0, 0, 0, dxl_id, 7, 0, sdk.INST_READ, address, 0, n, 0, 0, 0]
+    rx, result, error = ph.txRxPacket(port, tx)
+    return rx, result, error
+
+
+def test_short_replies_pass_the_checksum(
+    sdk_port: sdk.PortHandler, quadruped_bus: ServoBusEmulator
+) -> None:
+    """``short_replies = n``: intact packets (the SDK accepts checksum/CRC) with n data bytes.
+
+    The SDK's ``readTxRx`` then slices the asked length anyway, so its "data" is the
+    packet's own checksum/CRC: what made the issue read an XL-320 at 182 rad."""
+    quadruped_bus.servo(1).short_replies = 1
+    quadruped_bus.servo(3).short_replies = 1
+    rx, result, error = _read_packet(sdk_port, P1, 1, 36, 2)
+    assert result == OK and error == 0 and rx[3] == 1 + 2  # LENGTH = 1 param + 2
+    value, result, _ = P1.read2ByteTxRx(sdk_port, 1, 36)
+    assert result == OK and value == 512 & 0xFF | rx[6] << 8  # high byte: the checksum
+    assert value > 1023  # outside the AX-12A's ticks
+    quadruped_bus.servo(1).short_replies = 0
+    rx, result, _ = _read_packet(sdk_port, P1, 1, 36, 2)
+    assert result == OK and rx[3] == 2 and len(rx) == 6  # no data at all, still intact
+    rx, result, _ = _read_packet(sdk_port, P2, 3, 37, 2)
+    assert result == OK and sdk.DXL_MAKEWORD(rx[5], rx[6]) == 1 + 4  # 1 param + inst/err/CRC
+    data, result, _ = P2.readTxRx(sdk_port, 3, 37, 2)
+    assert result == OK and data == [512 & 0xFF, rx[10]]  # low byte, then a CRC byte
+    sync = sdk.GroupSyncRead(sdk_port, P2, 37, 2)
+    for i in (3, 4):
+        sync.addParam(i)
+    assert sync.txRxPacket() == OK  # the SDK's sync read takes the short reply too
+    assert sync.getData(4, 37, 2) == 512
+    quadruped_bus.servo(3).clear_faults()
+    assert P2.read2ByteTxRx(sdk_port, 3, 37) == (512, OK, 0)
+
+
+def test_error_status_and_out_of_range_replies(
+    sdk_port: sdk.PortHandler, quadruped_bus: ServoBusEmulator
+) -> None:
+    quadruped_bus.servo(2).error_status = 0x08  # Protocol 1.0 range error bit
+    quadruped_bus.servo(4).error_status = 0x01  # Protocol 2.0 result fail
+    assert P1.read2ByteTxRx(sdk_port, 2, 36) == (512, OK, 0x08)
+    assert P2.read2ByteTxRx(sdk_port, 4, 37) == (512, OK, 0x01)
+    assert P2.write1ByteTxRx(sdk_port, 4, 25, 1) == (OK, 0)  # writes are answered as usual
+    quadruped_bus.servo(2).out_of_range_position = 0xFFFF
+    quadruped_bus.servo(5).out_of_range_position = 0xFFFF
+    assert P1.read2ByteTxRx(sdk_port, 2, 36) == (0xFFFF, OK, 0x08)
+    assert P2.read2ByteTxRx(sdk_port, 5, 37) == (0xFFFF, OK, 0)
+    assert P2.read2ByteTxRx(sdk_port, 5, 39) == (0, OK, 0)  # only Present Position is wrong
+    assert quadruped_bus.servo(5).present_position_ticks == 512  # the servo itself is fine
+    for i in (2, 4, 5):
+        quadruped_bus.servo(i).clear_faults()
+    assert P1.read2ByteTxRx(sdk_port, 2, 36) == (512, OK, 0)
+
+
+def test_brownout_silences_then_resets_ram(
+    sdk_port: sdk.PortHandler, quadruped_bus: ServoBusEmulator
+) -> None:
+    """All servos silent for T; then RAM at power-on values: torque off, goal = present."""
+    assert P1.write1ByteTxRx(sdk_port, 1, 24, 1) == (OK, 0)
+    assert P2.write1ByteTxRx(sdk_port, 3, 24, 1) == (OK, 0)
+    assert P2.write2ByteTxRx(sdk_port, 3, 32, 200) == (OK, 0)  # Moving Speed
+    assert P2.write1ByteTxRx(sdk_port, 3, 12, 60)[1] == 7  # EEPROM locked with torque on
+    assert P2.write1ByteTxRx(sdk_port, 4, 12, 60) == (OK, 0)  # Temperature Limit (EEPROM)
+    quadruped_bus.brownout(2.5)  # longer than the two patient SDK timeouts below
+    assert quadruped_bus.browned_out
+    assert P1.ping(sdk_port, 1)[1] == sdk.COMM_RX_TIMEOUT
+    assert P2.ping(sdk_port, 3)[1] == sdk.COMM_RX_TIMEOUT
+    assert not quadruped_bus.servo(1).torque_enabled  # limp at once
+    wait_for(lambda: not quadruped_bus.browned_out)
+    assert P1.read1ByteTxRx(sdk_port, 1, 24) == (0, OK, 0)
+    assert P2.read1ByteTxRx(sdk_port, 3, 24) == (0, OK, 0)
+    assert P2.read2ByteTxRx(sdk_port, 3, 32) == (0, OK, 0)  # RAM default
+    assert P2.read2ByteTxRx(sdk_port, 3, 30) == P2.read2ByteTxRx(sdk_port, 3, 37)
+    assert P2.read1ByteTxRx(sdk_port, 4, 12) == (60, OK, 0)  # EEPROM kept
+
+
+def test_stale_goal_temperature_voltage_and_position_snapshot(
+    sdk_port: sdk.PortHandler, quadruped_bus: ServoBusEmulator
+) -> None:
+    s = quadruped_bus.servo(6)
+    s.goal_position_ticks = 800  # left in RAM by "an earlier run", torque off
+    s.temperature_c = 75
+    s.voltage_v = 5.5
+    assert P2.read2ByteTxRx(sdk_port, 6, 30) == (800, OK, 0)
+    assert P2.read1ByteTxRx(sdk_port, 6, 46) == (75, OK, 0)
+    assert P2.read1ByteTxRx(sdk_port, 6, 45) == (55, OK, 0)
+    assert quadruped_bus.present_positions()[6] == 512  # limp: it does not chase the goal
+    assert s.position_envelope(reset=True) == (512.0, 512.0)
+    assert P2.write1ByteTxRx(sdk_port, 6, 24, 1) == (OK, 0)  # torque on: it goes there
+    wait_for(lambda: quadruped_bus.present_positions()[6] == 800)
+    assert s.position_envelope() == (512.0, 800.0)
