@@ -6,8 +6,10 @@ STALE 3. A servo is
 - STALE when it stopped answering (no reply for ``stale_after`` cycles in a row),
 - ERROR when it reports an alarm condition (overload, overheating, input voltage), or had
   one since its last reboot (the alarm shutdown latches: Torque Limit stays 0),
-- WARN when some of its recent transactions failed (timeouts, corrupt replies) or it
-  reported an error about an instruction (checksum/CRC, range, angle limit, ...),
+- WARN when some of its recent transactions failed (timeouts, corrupt replies, replies
+  that came back intact but were rejected by the bus's validation: wrong length, error
+  status, value out of range) or it reported an error about an instruction (checksum/CRC,
+  range, angle limit, ...),
 - OK otherwise.
 """
 
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dynamixel_driver.bus import ALARM_FLAGS, ServoHealth
+from dynamixel_driver.bus import ALARM_FLAGS, INVALID_REASONS, ServoHealth
 
 __all__ = ["ERROR", "OK", "STALE", "WARN", "ServoDiagnostic", "servo_diagnostic"]
 
@@ -45,6 +47,9 @@ def servo_diagnostic(h: ServoHealth, replies_per_s: float | None = None) -> Serv
         parts = []
         if recent_fail:
             parts.append(f"{recent_fail} of the last {len(h.recent)} transactions failed")
+            rejected = [f"{r} {n}" for r, n in h.invalid_replies.items() if n]
+            if rejected:
+                parts.append("replies rejected (since start): " + ", ".join(rejected))
         if others:
             parts.append("status errors: " + ", ".join(others))
         level, message = WARN, "; ".join(parts)
@@ -64,6 +69,7 @@ def servo_diagnostic(h: ServoHealth, replies_per_s: float | None = None) -> Serv
         ("timeouts", str(h.timeouts)),
         ("corrupt", str(h.corrupt)),
         ("status_errors", str(h.status_errors)),
+        *((f"invalid_{r}", str(h.invalid_replies.get(r, 0))) for r in INVALID_REASONS),
         ("reply_ratio", f"{h.reply_ratio:.3f}"),
         ("stale", str(h.stale).lower()),
     ]
