@@ -5,6 +5,12 @@ duplex) and Return Delay Time 0, so the line is as fast as a real bus at 1 Mbps 
 driver (DynamixelBus on dynamixel_sdk) runs here. Printed side by side: measured cycles/s,
 the bus limit from the packet sizes (bytes x 10 bits / baud + return delays), and the ratio.
 
+Measured in the same run, on the same emulator, in alternating blocks: the validated read
+path (``DynamixelBus.read_feedback``: the length each reply carries, its instruction error
+and value ranges checked) against the raw path it replaced (:class:`RawFeedbackBus`: the
+SDK's ``readTxRx`` and the sync read's fixed-length slices, no checks), so that the load of
+the shared machine falls on both alike; ``validated/raw`` is their ratio of cycles/s.
+
 Run with ``make bench`` or ``python src/dynamixel_driver/benchmarks/bench_control_cycle.py``
 (after sourcing install/setup.bash).
 """
@@ -16,13 +22,119 @@ import tempfile
 import time
 from pathlib import Path
 
+import dynamixel_sdk as sdk
+
 from articulated_description import load_servo_map
-from dynamixel_driver import DynamixelBus, model_by_name, ticks_from_rad
+from dynamixel_driver import DynamixelBus, Feedback, model_by_name, ticks_from_rad
+from dynamixel_driver.bus import _SyncRead
 from dynamixel_driver.emulator import emulator_process
+from dynamixel_driver.units import (
+    effort_from_load,
+    rad_from_ticks,
+    rad_s_from_speed,
+    volts_from_raw,
+)
 
 BAUD = 1_000_000
-DURATION_S = 4.0
+DURATION_S = 4.0  # per robot and path
+BLOCK_S = 0.5  # the two paths alternate in blocks of this length
 RETURN_DELAY = 0
+
+
+class _RawSyncRead(_SyncRead):
+    """The sync read as it was: ``data_length`` bytes sliced from every reply."""
+
+    def rxPacket(self) -> int:  # noqa: N802
+        self.last_result = False
+        self.errors, self.results = {}, {}
+        pending = set(self.data_dict)
+        while pending:
+            rx, result = self.ph.rxPacket(self.port, False)
+            dxl_id = rx[4] if len(rx) > 8 else None
+            if result == sdk.COMM_SUCCESS and dxl_id in pending:
+                self.data_dict[dxl_id] = list(rx[9 : 9 + self.data_length])
+                self.errors[dxl_id] = rx[8]
+                self.results[dxl_id] = result
+                pending.discard(dxl_id)
+            elif result == sdk.COMM_RX_CORRUPT and dxl_id in pending and len(rx) >= 11:
+                self.results[dxl_id] = result
+                pending.discard(dxl_id)
+            elif (result != sdk.COMM_SUCCESS and result != sdk.COMM_RX_CORRUPT) or (
+                result == sdk.COMM_RX_CORRUPT and self.port.isPacketTimeout()
+            ):
+                break
+        for dxl_id in pending:
+            self.results[dxl_id] = sdk.COMM_RX_TIMEOUT
+        self.last_result = not pending
+        return sdk.COMM_SUCCESS if not pending else sdk.COMM_RX_TIMEOUT
+
+
+class RawFeedbackBus(DynamixelBus):
+    """The read path before validation, for comparison only: what the SDK slices, believed."""
+
+    def read_feedback(self) -> dict[int, Feedback]:
+        out: dict[int, Feedback] = {}
+        groups: dict[tuple[int, int], list[int]] = {}
+        for dxl_id, h in self.health.items():
+            if h.model.protocol == 1.0:
+                start, length = h.model.feedback_block
+                data, result, error = self._call(
+                    self._ph[1.0].readTxRx,
+                    self._port,
+                    dxl_id,
+                    start,
+                    length,
+                    reply_delay_ms=self._delay_ms(dxl_id),
+                )
+                self._raw_record(dxl_id, self._reply(dxl_id, data, result, error), start, out)
+            else:
+                groups.setdefault(h.model.feedback_block, []).append(dxl_id)
+        for (start, length), ids in groups.items():
+            group = _RawSyncRead(self._require_port(), self._ph[2.0], start, length)
+            for dxl_id in ids:
+                group.addParam(dxl_id)
+            delay = sum(self._delay_ms(i) for i in ids)
+            result = self._call(group.txPacket, reply_delay_ms=delay)
+            if result == sdk.COMM_SUCCESS:
+                self._call(group.rxPacket, reply_delay_ms=delay)
+            for dxl_id in ids:
+                r = group.results.get(dxl_id, sdk.COMM_RX_TIMEOUT)
+                reply = self._reply(
+                    dxl_id, group.data_dict.get(dxl_id, []), r, group.errors.get(dxl_id, 0)
+                )
+                self._raw_record(dxl_id, reply, start, out)
+        return out
+
+    def _raw_record(self, dxl_id: int, reply, start: int, out: dict[int, Feedback]) -> None:
+        h = self.health[dxl_id]
+        h.attempts += 1
+        h.recent.append(reply.ok)
+        if not reply.ok:
+            return
+        h.replies += 1
+        m, e, d = h.model, h.entry, reply.data
+
+        def item(name: str) -> int:
+            f = m.field(name)
+            return int.from_bytes(d[f.address - start : f.end - start], "little")
+
+        pos, spd, load = item("present_position"), item("present_speed"), item("present_load")
+        volt, temp = item("present_voltage"), item("present_temperature")
+        out[dxl_id] = Feedback(
+            id=dxl_id,
+            joint=e.joint,
+            stamp_ns=time.monotonic_ns(),
+            position_ticks=pos,
+            speed_raw=spd,
+            load_raw=load,
+            voltage_raw=volt,
+            temperature_c=temp,
+            position_rad=rad_from_ticks(pos, e),
+            velocity_rad_s=rad_s_from_speed(spd, e),
+            effort=effort_from_load(load, e),
+            voltage_v=volts_from_raw(volt),
+            flags=reply.flags,
+        )
 
 
 def bus_limit(servos: list) -> tuple[float, int]:
@@ -44,57 +156,93 @@ def bus_limit(servos: list) -> tuple[float, int]:
     return 1.0 / seconds, total
 
 
-def run(robot: str) -> tuple[float, float, float, int, int]:
+def _cycles(bus: DynamixelBus, servos: list, seconds: float, t0: float) -> tuple[int, int]:
+    """Control cycles for ``seconds``: (cycles, cycles in which every servo answered)."""
+    cycles = complete = 0
+    start = time.perf_counter()
+    while (now := time.perf_counter()) - start < seconds:
+        q = 0.3 * math.sin(2 * math.pi * 0.5 * (now - t0))
+        bus.write_goals(
+            {s.id: ticks_from_rad(min(max(q, s.min_rad), s.max_rad), s) for s in servos}
+        )
+        feedback = bus.read_feedback()
+        cycles += 1
+        complete += len(feedback) == len(servos)
+    return cycles, complete
+
+
+def run(robot: str) -> dict[str, float]:
     servo_map = load_servo_map(robot)
+    servos = list(servo_map.servos)
+    counts = {"validated": [0, 0, 0.0], "raw": [0, 0, 0.0]}  # cycles, complete, seconds
     with tempfile.TemporaryDirectory() as tmp:
         link = Path(tmp) / "ttyDXL"
         args = ["--robot", robot, "--link", str(link), "--baud-timing"]
         args += ["--baud-rate", str(BAUD), "--return-delay", str(RETURN_DELAY)]
         with emulator_process(args):
-            bus = DynamixelBus(str(link), BAUD, servo_map.servos, packet_timeout_ms=4.0)
-            bus.open()
-            bus.set_torque(True)
-            cycles = complete = 0
-            start = time.perf_counter()
-            while (now := time.perf_counter()) - start < DURATION_S:
-                q = 0.3 * math.sin(2 * math.pi * 0.5 * (now - start))
-                bus.write_goals(
-                    {
-                        s.id: ticks_from_rad(min(max(q, s.min_rad), s.max_rad), s)
-                        for s in servo_map.servos
-                    }
-                )
-                feedback = bus.read_feedback()
-                cycles += 1
-                complete += len(feedback) == len(servo_map.servos)
-            elapsed = time.perf_counter() - start
-            bus.set_torque(False)
-            bus.close()
-    limit, total = bus_limit(list(servo_map.servos))
-    rate = cycles / elapsed
-    return rate, limit, rate / limit, total, cycles - complete
+            buses = {
+                "validated": DynamixelBus(str(link), BAUD, servos, packet_timeout_ms=4.0),
+                "raw": RawFeedbackBus(str(link), BAUD, servos, packet_timeout_ms=4.0),
+            }
+            buses["validated"].open()
+            buses["raw"]._port = buses["validated"]._port  # one port, used in turns
+            for i, h in buses["raw"].health.items():
+                h.return_delay_time = buses["validated"].health[i].return_delay_time
+            results = buses["validated"].arm()
+            for _ in range(3):  # a 4 ms timeout missed on a loaded machine: ask again
+                again = [i for i, r in results.items() if not r.ok]
+                if again:
+                    results.update(buses["validated"].arm(again))
+            armed = sum(r.ok for r in results.values())
+            t0 = time.perf_counter()
+            for _ in range(round(DURATION_S / BLOCK_S)):
+                for name, bus in buses.items():
+                    start = time.perf_counter()
+                    cycles, complete = _cycles(bus, servos, BLOCK_S, t0)
+                    c = counts[name]
+                    c[0] += cycles
+                    c[1] += complete
+                    c[2] += time.perf_counter() - start
+            buses["validated"].set_torque(False)
+            buses["validated"].close()
+    limit, total = bus_limit(servos)
+    rate = counts["validated"][0] / counts["validated"][2]
+    raw_rate = counts["raw"][0] / counts["raw"][2]
+    return {
+        "rate": rate,
+        "raw_rate": raw_rate,
+        "limit": limit,
+        "total": total,
+        "incomplete": counts["validated"][0] - counts["validated"][1],
+        "armed": armed,
+    }
 
 
 def main() -> int:
     print(
         f"control cycle: sync write of goals + read of all feedback, {BAUD} bps, "
-        f"return delay {RETURN_DELAY}, emulator with baud-rate timing, {DURATION_S:g} s each"
+        f"return delay {RETURN_DELAY}, emulator with baud-rate timing, {DURATION_S:g} s per "
+        f"path, validated and raw read paths alternating in {BLOCK_S:g} s blocks"
     )
     print(
         f"{'robot':<10} {'servos':>6} {'bytes/cycle':>11} {'cycles/s':>9} "
-        f"{'bus limit':>9} {'ratio':>6} {'incomplete':>10}"
+        f"{'bus limit':>9} {'ratio':>6} {'incomplete':>10} {'raw c/s':>8} {'valid/raw':>9}"
     )
     ok = True
     for robot in ("quadruped", "snake16"):
-        rate, limit, ratio, total, incomplete = run(robot)
+        r = run(robot)
         n = len(load_servo_map(robot).servos)
+        ratio = r["rate"] / r["limit"]
         print(
-            f"{robot:<10} {n:>6} {total:>11} {rate:>9.0f} {limit:>9.0f} {ratio:>6.2f} "
-            f"{incomplete:>10}",
+            f"{robot:<10} {n:>6} {r['total']:>11} {r['rate']:>9.0f} {r['limit']:>9.0f} "
+            f"{ratio:>6.2f} {r['incomplete']:>10} {r['raw_rate']:>8.0f} "
+            f"{r['rate'] / r['raw_rate']:>9.2f}",
             flush=True,
         )
+        if r["armed"] != n:
+            print(f"  {robot}: only {r['armed']} of {n} servos armed")
         if robot == "quadruped":
-            ok = rate >= 200 and ratio >= 0.5
+            ok = r["rate"] >= 200 and ratio >= 0.5
     print(
         "quadruped target (>= 200 cycles/s and >= 0.5 of the bus limit):",
         "met" if ok else "NOT met",

@@ -238,6 +238,7 @@ class ServoHealth:
         default_factory=lambda: dict.fromkeys(INVALID_REASONS, 0)
     )  # replies that came back intact but were rejected, by reason (INVALID_REASONS)
     reads_since_valid: int = 0  # failed feedback reads since the last valid one
+    last_failure: str = ""  # why the last failed feedback read failed (Comm value or reason)
     consecutive_failures: int = 0
     stale: bool = False
     flags: tuple[str, ...] = ()
@@ -688,7 +689,8 @@ class DynamixelBus:
         data, result, error = self._raw_read(dxl_id, start, length)
         self._record(dxl_id, self._reply(dxl_id, data, result, error), start, length, out)
 
-    def _failed(self, h: ServoHealth) -> None:
+    def _failed(self, h: ServoHealth, why: str) -> None:
+        h.last_failure = why
         h.recent.append(False)
         h.reads_since_valid += 1
         h.consecutive_failures += 1
@@ -704,7 +706,7 @@ class DynamixelBus:
         if reply.comm is not Comm.OK:
             h.timeouts += reply.comm is Comm.TIMEOUT
             h.corrupt += reply.comm is Comm.CORRUPT
-            self._failed(h)
+            self._failed(h, reply.comm.value)
             return
         h.replies += 1
         h.flags = reply.flags
@@ -715,7 +717,7 @@ class DynamixelBus:
         reason = self._invalid(dxl_id, reply, start, length)
         if reason:  # intact, but not data: keep the last valid values, marked old
             h.invalid_replies[reason] += 1
-            self._failed(h)
+            self._failed(h, reason)
             if h.last_feedback is not None:
                 out[dxl_id] = replace(h.last_feedback, valid=False, age_cycles=h.reads_since_valid)
             return

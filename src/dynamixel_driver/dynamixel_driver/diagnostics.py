@@ -3,7 +3,8 @@
 Levels use the values of ``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2,
 STALE 3. A servo is
 
-- STALE when it stopped answering (no reply for ``stale_after`` cycles in a row),
+- STALE when it stopped answering usably (no valid reply for ``stale_after`` cycles in a
+  row: timeouts, corrupt or rejected replies; the message names the last cause),
 - ERROR when it reports an alarm condition (overload, overheating, input voltage), or had
   one since its last reboot (the alarm shutdown latches: Torque Limit stays 0),
 - WARN when some of its recent transactions failed (timeouts, corrupt replies, replies
@@ -37,7 +38,13 @@ def servo_diagnostic(h: ServoHealth, replies_per_s: float | None = None) -> Serv
     others = sorted(set(h.flags) - ALARM_FLAGS)
     recent_fail = len(h.recent) - sum(h.recent)
     if h.stale:
-        level, message = STALE, f"stale: no reply for {h.consecutive_failures} cycles"
+        level = STALE
+        message = f"stale: no reply for {h.consecutive_failures} cycles"
+        if h.last_failure and h.last_failure != "timeout":
+            message = (
+                f"stale: no usable reply for {h.consecutive_failures} cycles "
+                f"(last: {h.last_failure})"
+            )
     elif alarms:
         level, message = ERROR, "alarm: " + ", ".join(alarms)
     elif h.alarms_seen:

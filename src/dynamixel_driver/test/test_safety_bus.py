@@ -19,7 +19,7 @@ import pytest
 from articulated_description import load_servo_map
 from dynamixel_driver import DynamixelBus, ServoBusEmulator
 from dynamixel_driver import protocol as P  # noqa: N812
-from dynamixel_driver.diagnostics import WARN, servo_diagnostic
+from dynamixel_driver.diagnostics import STALE, WARN, servo_diagnostic
 
 QUAD = load_servo_map("quadruped")
 AX, XL, XL_MID = 1, 3, 5  # an AX-12A (READ), the first XL-320 and one inside the sync read
@@ -122,6 +122,11 @@ def test_a_servo_never_read_validly_is_absent(
     assert 2 not in fb and 7 not in fb and len(fb) == 8
     assert bus.health[2].invalid_replies["out_of_range"] == 1
     assert bus.health[7].invalid_replies["length"] == 1
+    for _ in range(2):  # stale_after = 3: no usable reply is like no reply
+        bus.read_feedback()
+    assert bus.health[7].stale and bus.health[2].stale
+    diag = servo_diagnostic(bus.health[7])
+    assert diag.level == STALE and diag.message.endswith("(last: length)")
 
 
 class Sampler:
