@@ -680,8 +680,11 @@ class DynamixelDriverNode(Node):
             parts.append("not re-armed: " + "; ".join(not_armed))
         response.success = not (refused or failed or not_armed)
         response.message = "; ".join(parts)
-        log = self.get_logger().info if response.success else self.get_logger().error
-        log(("reboot_all: " if everyone else "reboot: ") + response.message)
+        line = ("reboot_all: " if everyone else "reboot: ") + response.message
+        if response.success:  # rclpy: one severity per call site
+            self.get_logger().info(line)
+        else:
+            self.get_logger().error(line)
         return response
 
     # ---------------------------------------------------------------- diagnostics

@@ -9,6 +9,8 @@ condition with a generous deadline; nothing asserts how fast.
 
 from __future__ import annotations
 
+import itertools
+import math
 import os
 import signal
 import subprocess
@@ -329,3 +331,317 @@ def test_executable_with_yaml_and_sigterm_leaves_torque_off(
             proc.wait()
     assert proc.returncode == 0, out.decode()
     assert not any(emulator.servo(i).torque_enabled for i in range(1, 11)), out.decode()
+
+
+# ---------------------------------------------------------------- issue 10: motion safety
+class Sampler:
+    """Every servo's present and goal position, sampled from a thread at about 1 kHz."""
+
+    def __init__(self, emulator: ServoBusEmulator) -> None:
+        self.emulator = emulator
+        self.samples: list[tuple[float, dict[int, int], dict[int, int]]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            present = self.emulator.present_positions()
+            goals = {i: self.emulator.servo(i).goal_position_ticks for i in present}
+            self.samples.append((time.monotonic(), present, goals))
+            time.sleep(0.0002)
+
+    def __enter__(self) -> Sampler:
+        for dxl_id in range(1, 11):
+            self.emulator.servo(dxl_id).position_envelope(reset=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def rate_hz(self) -> float:
+        t = [s[0] for s in self.samples]
+        return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 else 0.0
+
+    def spread(self, dxl_id: int) -> int:
+        """Largest minus smallest present position seen (samples and the envelope)."""
+        seen = [s[1][dxl_id] for s in self.samples]
+        lo, hi = self.emulator.servo(dxl_id).position_envelope()
+        return int(max(max(seen), hi) - min(min(seen), lo))
+
+
+def leave_stale_goals(emulator: ServoBusEmulator, offset: int = 150) -> None:
+    """Torque off and a Goal Position far from the present one: what another program left."""
+    for dxl_id in range(1, 11):
+        s = emulator.servo(dxl_id)
+        s.set("torque_enable", 0)
+        present = s.present_position_ticks
+        s.goal_position_ticks = present + offset if present < 512 else present - offset
+
+
+def assert_no_lurch(sampler: Sampler, what: str) -> None:
+    # No assertion on the sampling rate (about 0.4-1 kHz here, depending on the load): the
+    # emulator's envelope is widened at every 2 ms motion step, so no lurch falls between.
+    assert len(sampler.samples) > 50, len(sampler.samples)
+    for dxl_id in range(1, 11):
+        # the motion model holds its goal exactly; one tick of rounding is the noise here
+        assert sampler.spread(dxl_id) <= 1, (what, dxl_id, sampler.spread(dxl_id))
+
+
+def test_stale_goals_never_move_a_servo(
+    rclpy_context: Any, emulator: ServoBusEmulator, spin_in_background: Any
+) -> None:
+    """Issue 10 item 1: at start, at ~/set_torque true, at port reopen and after a brown-out,
+    a Goal Position left in RAM (or a joint that sagged while limp) moves no servo."""
+    leave_stale_goals(emulator)
+    with Sampler(emulator) as sampler:
+        h = Harness(rclpy_context, emulator.port_name, spin_in_background)
+        try:
+            wait_for(lambda: all(emulator.servo(i).torque_enabled for i in range(1, 11)))
+            time.sleep(0.3)
+        finally:
+            pass
+    try:
+        assert_no_lurch(sampler, "start")
+        assert all(emulator.servo(i).get("moving_speed") > 0 for i in range(1, 11))
+
+        assert h.call(h.set_torque, SetBool.Request(data=False)).success
+        leave_stale_goals(emulator)
+        with Sampler(emulator) as sampler:
+            response = h.call(h.set_torque, SetBool.Request(data=True))
+            assert response.success, response.message
+            time.sleep(0.3)
+        assert_no_lurch(sampler, "~/set_torque true")
+
+        port = f"dynamixel_driver: port {emulator.port_name}"
+        emulator.disconnect()
+        wait_for(lambda: (d := h.diagnostics.get(port)) and d.level == ERROR, what="port lost")
+        leave_stale_goals(emulator)
+        with Sampler(emulator) as sampler:
+            emulator.reconnect()
+            wait_for(lambda: all(emulator.servo(i).torque_enabled for i in range(1, 11)))
+            time.sleep(0.3)
+        assert_no_lurch(sampler, "port reopened")
+
+        # Brown-out: silent and limp for 0.5 s, the joints sag by hand meanwhile, then back
+        # with RAM defaults (torque off). Torque on by itself would pull them back.
+        emulator.brownout(0.5)
+        time.sleep(0.1)
+        sagged = {}
+        for dxl_id in (1, 5):
+            s = emulator.servo(dxl_id)
+            sagged[dxl_id] = s.present_position_ticks + 40
+            s.present_position_ticks = sagged[dxl_id]
+        with Sampler(emulator) as sampler:
+            wait_for(lambda: not emulator.browned_out, what="power back")
+            wait_for(
+                lambda: all(emulator.servo(i).torque_enabled for i in range(1, 11)),
+                what="re-armed after the brown-out",
+            )
+            time.sleep(0.3)
+        assert_no_lurch(sampler, "brown-out")
+        for dxl_id, ticks in sagged.items():
+            assert emulator.servo(dxl_id).present_position_ticks == ticks  # held where it sagged
+        for joint in ("upper_back_joint", "fr_lift_joint"):
+            wait_for(
+                lambda joint=joint: (
+                    (d := h.diag(joint))
+                    and d.level == bytes([1])
+                    and "re-armed after losing torque (1 times)" in d.message
+                ),
+                what=f"{joint} WARN re-armed",
+            )
+            assert {kv.key: kv.value for kv in h.diag(joint).values}["rearms"] == "1"
+        assert any("lost torque without being told" in m for m in h.logs)
+        # and the robot is driven again ("gait resumes")
+        h.send(["fl_lift_joint"], [(0.3, [0.8])])
+        entry = QUAD.by_joint("fl_lift_joint")
+        wait_for(lambda: emulator.servo(6).present_position_ticks == ticks_from_rad(0.8, entry))
+    finally:
+        h.close()
+
+
+def test_a_1_ms_full_range_trajectory_moves_at_the_velocity_limit(
+    harness: Harness, emulator: ServoBusEmulator
+) -> None:
+    """Issue 10 item 3 on the wire: the follower's set-points (recorded as the node samples
+    them) never move faster than the limit, and arrive exactly when distance / limit says;
+    the emulated servos' goals never arrive earlier; Moving Speed holds the same limit."""
+    from articulated_description.description import joint_limits
+    from dynamixel_driver.control_table import model_by_name
+    from dynamixel_driver.units import moving_speed_from_rad_s, rad_from_ticks
+
+    node = harness.driver
+    urdf = joint_limits("quadruped")
+    joints = ["upper_back_joint", "fl_lift_joint"]  # an AX-12A (6.18 rad/s), an XL-320 (11.9)
+    idx = [node.joints.index(j) for j in joints]
+    vmax = {j: node._velocity_limits[j] for j in joints}
+    assert vmax["upper_back_joint"] == pytest.approx(math.tau * 59 / 60)
+    assert vmax["fl_lift_joint"] == pytest.approx(urdf["fl_lift_joint"].velocity)
+    for entry in QUAD.servos:  # the second line of defence, in the servos' RAM
+        expected = moving_speed_from_rad_s(
+            node._velocity_limits[entry.joint], model_by_name(entry.model)
+        )
+        assert emulator.servo(entry.id).get("moving_speed") == expected
+    lower = [urdf[j].lower for j in joints]
+    upper = [urdf[j].upper for j in joints]
+    harness.send(joints, [(0.001, lower)])
+    wait_for(lambda: not node.follower.active and node.follower.setpoint[idx[0]] == lower[0])
+
+    record: list[tuple[int, list[float]]] = []
+    starts: list[int] = []
+    sample, start = node.follower.sample, node.follower.start
+
+    def recorded_sample(now_ns: int):
+        q = sample(now_ns)
+        record.append((now_ns, q[idx].tolist()))
+        return q
+
+    def recorded_start(trajectory, start_ns, now_ns):
+        starts.append(now_ns)
+        return start(trajectory, start_ns, now_ns)
+
+    node.follower.sample, node.follower.start = recorded_sample, recorded_start
+    with Sampler(emulator) as sampler:
+        t_pub = time.monotonic()
+        harness.send(joints, [(0.001, upper)])  # 3.14 and 1.57 rad in 1 ms
+        wait_for(lambda: starts and not node.follower.active, what="arrival")
+        wait_for(
+            lambda: all(
+                abs(
+                    emulator.servo(QUAD.by_joint(j).id).present_position_ticks
+                    - ticks_from_rad(u, QUAD.by_joint(j))
+                )
+                <= 1
+                for j, u in zip(joints, upper, strict=True)
+            ),
+            what="servos at the upper limits",
+        )
+    t0 = starts[0]
+    after = [(t, q) for t, q in record if t >= t0]
+    for k, j in enumerate(joints):
+        d = upper[k] - lower[k]
+        for (ta, qa), (tb, qb) in itertools.pairwise(after):
+            assert abs(qb[k] - qa[k]) <= vmax[j] * (tb - ta) * 1e-9 * (1 + 1e-9), (j, ta, tb)
+        speeds = [
+            abs(qb[k] - qa[k]) / ((tb - ta) * 1e-9)
+            for (ta, qa), (tb, qb) in itertools.pairwise(after)
+            if tb > ta
+        ]
+        assert max(speeds) == pytest.approx(vmax[j], rel=1e-6)  # at the limit, not slower
+        predicted = t0 + d / vmax[j] * 1e9
+        arrived = next(t for t, q in after if q[k] == upper[k])
+        before = max(t for t, q in after if t < arrived)
+        assert before < predicted <= arrived, (j, before - t0, predicted - t0, arrived - t0)
+        # On the wire: the goal register reaches the last tick no earlier than allowed.
+        entry = QUAD.by_joint(j)
+        top = ticks_from_rad(upper[k], entry)
+        first = next(t for t, _, goals in sampler.samples if goals[entry.id] == top)
+        half_tick = abs(rad_from_ticks(top, entry) - rad_from_ticks(top - 1, entry)) / 2
+        assert first - t_pub >= (d - half_tick) / vmax[j] - 1e-3, (j, first - t_pub)
+    assert any("followed at the limit (late)" in m for m in harness.logs)
+    assert sum("followed at the limit" in m for m in harness.logs) == 2  # once per trajectory
+
+
+def test_reboot_refuses_a_present_condition_and_leaves_healthy_servos_alone(
+    harness: Harness, emulator: ServoBusEmulator
+) -> None:
+    """Issue 10 item 4: ~/reboot with no alarm reboots nothing (no servo loses torque);
+    with the condition still present it refuses with the reason; once it is gone it
+    recovers the servo and re-arms it; on_servo_alarm hold refuses trajectories meanwhile."""
+    response = harness.call(harness.reboot, Trigger.Request())
+    assert response.success and "nothing rebooted" in response.message, response.message
+    time.sleep(0.2)
+    assert all(emulator.servo(i).torque_enabled for i in range(1, 11))
+    assert not [p for p in list(emulator.rx_log) if p.protocol == 2.0 and p.instruction == 0x08]
+
+    emulator.servo(1).inject("overheating")  # upper_back_joint, AX-12A: Torque Limit -> 0
+    wait_for(lambda: any("alarm: overheating; on_servo_alarm hold" in m for m in harness.logs))
+    control = "dynamixel_driver: control"
+    wait_for(lambda: (d := harness.diagnostics.get(control)) and d.level == ERROR)
+    harness.logs.clear()
+    harness.send(["fl_lift_joint"], [(0.3, [0.8])])
+    wait_for(lambda: any("holding after an alarm on upper_back_joint" in m for m in harness.logs))
+
+    response = harness.call(harness.reboot, Trigger.Request())
+    assert not response.success
+    temp = emulator.servo(1).temperature_c
+    assert f"upper_back_joint: temperature {temp} C over its limit 70 C" in response.message
+    assert emulator.servo(1).torque_limit == 0  # not restored
+
+    emulator.servo(1).clear_faults()  # cooled down
+    response = harness.call(harness.reboot, Trigger.Request())
+    assert response.success, response.message
+    assert "upper_back_joint" in response.message and "re-armed" in response.message
+    assert emulator.servo(1).torque_limit == 1023 and emulator.servo(1).torque_enabled
+    harness.send(["fl_lift_joint"], [(0.3, [0.8])])  # accepted again
+    entry = QUAD.by_joint("fl_lift_joint")
+    wait_for(lambda: emulator.servo(6).present_position_ticks == ticks_from_rad(0.8, entry))
+
+    reboot_all = harness.probe.create_client(Trigger, "/dynamixel_driver/reboot_all")
+    response = harness.call(reboot_all, Trigger.Request())
+    assert response.success, response.message
+    assert all(emulator.servo(i).torque_enabled for i in range(1, 11))  # re-armed
+
+
+def test_command_timeout_turns_torque_off(
+    rclpy_context: Any, emulator: ServoBusEmulator, spin_in_background: Any
+) -> None:
+    """Issue 10 item 5 (0.5 s here, production default off): no trajectory for that long
+    after the last one ended -> torque off; trajectories are refused until ~/set_torque."""
+    h = Harness(
+        rclpy_context,
+        emulator.port_name,
+        spin_in_background,
+        command_timeout_s=2.0,
+        command_timeout_action="torque_off",
+    )
+    try:
+        h.send(["fl_lift_joint"], [(0.2, [0.5])])
+        wait_for(lambda: h.driver.follower.active, what="following")
+        wait_for(lambda: not h.driver.follower.active, what="ended")
+        ended = time.monotonic()
+        time.sleep(1.0)
+        assert all(emulator.servo(i).torque_enabled for i in range(1, 11))  # not yet
+        wait_for(lambda: not any(emulator.servo(i).torque_enabled for i in range(1, 11)))
+        assert time.monotonic() - ended >= 2.0 - 0.05
+        assert any("no trajectory for 2 s after the last one ended" in m for m in h.logs)
+        h.send(["fl_lift_joint"], [(0.2, [0.7])])
+        wait_for(lambda: any("torque is off after command timeout" in m for m in h.logs))
+        assert h.call(h.set_torque, SetBool.Request(data=True)).success
+        assert all(emulator.servo(i).torque_enabled for i in range(1, 11))
+    finally:
+        h.close()
+
+
+def test_parameters_are_validated_on_set(harness: Harness, emulator: ServoBusEmulator) -> None:
+    """Issue 11 item 4 and issue 10: bad values refused with a reason, the old value kept;
+    velocity_scale takes effect on the set-points and on the servos' Moving Speed."""
+    node = harness.driver
+    bad = [
+        ("velocity_scale", 0.0),
+        ("velocity_scale", math.nan),
+        ("velocity_scale", 1.5),
+        ("command_timeout_s", -1.0),
+        ("command_timeout_s", 0.01),  # shorter than two control cycles (own check)
+        ("on_servo_alarm", "explode"),
+        ("robot", "snake16"),  # read-only
+        ("control_rate_hz", 100.0),  # read-only
+    ]
+    for name, value in bad:
+        before = node.get_parameter(name).value
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful, (name, value)
+        assert result.reason, (name, value)
+        assert node.get_parameter(name).value == before or (
+            isinstance(before, float) and math.isnan(before)
+        )
+    top = emulator.servo(1).get("moving_speed")
+    assert node.set_parameters([Parameter("velocity_scale", value=0.5)])[0].successful
+    wait_for(lambda: emulator.servo(1).get("moving_speed") == round(top / 2), what="halved")
+    assert node.follower.vmax[node.joints.index("upper_back_joint")] == pytest.approx(
+        math.tau * 59 / 60 / 2
+    )
+    d = node.describe_parameter("velocity_scale")
+    assert d.floating_point_range[0].from_value == 0.01 and "fraction" in d.description
