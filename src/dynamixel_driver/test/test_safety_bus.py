@@ -10,6 +10,7 @@ for tens of ms (root conftest.py, ``patient_sdk``); the answers checked do not d
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -130,7 +131,11 @@ def test_a_servo_never_read_validly_is_absent(
 
 
 class Sampler:
-    """Samples ``present_positions()`` in a thread (about 1 kHz) and keeps the extremes."""
+    """Samples ``present_positions()`` in a thread (about 1 kHz) and keeps the extremes.
+
+    The rate it reached is printed (``pytest -s``), not asserted (no timed tests); the
+    emulator's envelope is the measure that cannot miss a motion step.
+    """
 
     def __init__(self, em: ServoBusEmulator) -> None:
         self.em = em
@@ -145,9 +150,13 @@ class Sampler:
             for i, p in self.em.present_positions().items():
                 self.lo[i], self.hi[i] = min(self.lo[i], p), max(self.hi[i], p)
             self.samples += 1
-            time.sleep(0.001)
+            time.sleep(0.0005)
 
     def __enter__(self) -> Sampler:
+        # the bus, the emulator and this thread share one interpreter: hand the interpreter
+        # lock over every 0.2 ms instead of 5 ms, or the sampler waits for the bus's Python
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(0.0002)
         self._t0 = time.perf_counter()
         self._thread.start()
         return self
@@ -155,6 +164,7 @@ class Sampler:
     def __exit__(self, *exc: object) -> None:
         self._stop.set()
         self._thread.join()
+        sys.setswitchinterval(self._switch)
         self.rate_hz = self.samples / (time.perf_counter() - self._t0)
 
     def excursion(self, i: int) -> int:
@@ -187,6 +197,7 @@ def test_arm_with_a_stale_goal_in_ram_does_not_move(
         assert s.torque_enabled and s.goal_position_ticks == start[s.id]
         assert results[s.id].position_ticks == start[s.id]
         assert s.get("moving_speed") == 100
+    print(f"arm(): sampler {sampler.samples} samples at {sampler.rate_hz:.0f} Hz")
     assert sampler.samples > 50, f"sampler ran at {sampler.rate_hz:.0f} Hz"
 
 
@@ -201,6 +212,7 @@ def test_torque_on_first_does_lurch(bus: DynamixelBus, quadruped_bus: ServoBusEm
     widths = {
         s.id: s.position_envelope()[1] - s.position_envelope()[0] for s in quadruped_bus.servos
     }
+    print("torque-on-first envelope widths (ticks):", widths, f"sampler {sampler.rate_hz:.0f} Hz")
     assert max(widths.values()) > 3, widths
     assert max(sampler.excursion(i) for i in widths) > 3
 
