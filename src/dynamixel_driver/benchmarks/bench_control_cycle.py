@@ -39,6 +39,7 @@ BAUD = 1_000_000
 DURATION_S = 4.0  # per robot and path
 BLOCK_S = 0.5  # the two paths alternate in blocks of this length
 RETURN_DELAY = 0
+STATUS_ROUNDS = 5  # read_status of every servo, timed after the cycles
 
 
 class _RawSyncRead(_SyncRead):
@@ -188,7 +189,9 @@ def run(robot: str) -> dict[str, float]:
             buses["raw"]._port = buses["validated"]._port  # one port, used in turns
             for i, h in buses["raw"].health.items():
                 h.return_delay_time = buses["validated"].health[i].return_delay_time
+            start = time.perf_counter()
             results = buses["validated"].arm()
+            arm_s = (time.perf_counter() - start) / len(servos)
             for _ in range(3):  # a 4 ms timeout missed on a loaded machine: ask again
                 again = [i for i, r in results.items() if not r.ok]
                 if again:
@@ -203,6 +206,10 @@ def run(robot: str) -> dict[str, float]:
                     c[0] += cycles
                     c[1] += complete
                     c[2] += time.perf_counter() - start
+            start = time.perf_counter()
+            for _ in range(STATUS_ROUNDS):
+                buses["validated"].read_status()
+            status_s = (time.perf_counter() - start) / (STATUS_ROUNDS * len(servos))
             buses["validated"].set_torque(False)
             buses["validated"].close()
     limit, total = bus_limit(servos)
@@ -215,6 +222,8 @@ def run(robot: str) -> dict[str, float]:
         "total": total,
         "incomplete": counts["validated"][0] - counts["validated"][1],
         "armed": armed,
+        "arm_ms": arm_s * 1e3,
+        "status_ms": status_s * 1e3,
     }
 
 
@@ -239,8 +248,12 @@ def main() -> int:
             f"{r['rate'] / r['raw_rate']:>9.2f}",
             flush=True,
         )
-        if r["armed"] != n:
-            print(f"  {robot}: only {r['armed']} of {n} servos armed")
+        print(
+            f"  {robot}: read_status {r['status_ms']:.2f} ms a servo "
+            f"({r['status_ms'] * r['rate'] / 1e3:.2f} control cycles), "
+            f"arm {r['arm_ms']:.2f} ms a servo, {r['armed']} of {n} armed",
+            flush=True,
+        )
         if robot == "quadruped":
             ok = r["rate"] >= 200 and ratio >= 0.5
     print(
