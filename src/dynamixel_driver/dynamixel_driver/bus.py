@@ -385,6 +385,7 @@ class DynamixelBus:
             self.health[s.id] = ServoHealth(entry=s, model=model)
         self._port: BoundedPortHandler | None = None
         self._ph = {1.0: sdk.PacketHandler(1.0), 2.0: sdk.PacketHandler(2.0)}
+        self._range_checks: dict[tuple[str, int, int], list[tuple[int, int, int, int]]] = {}
         self.port_error: str | None = None
 
     # ------------------------------------------------------------------ port
@@ -528,14 +529,20 @@ class DynamixelBus:
             return "length"
         if self._instruction_error(model, reply.error):
             return "error_status"
+        key = (model.name, start, length)
+        checks = self._range_checks.get(key)
+        if checks is None:  # (offset, end, lo, hi) of each whole item in the block, once
+            checks = self._range_checks[key] = [
+                (f.address - start, f.end - start, *bounds)
+                for f in model.fields
+                if start <= f.address
+                and f.end <= start + length
+                and (bounds := self._value_range(model, f.name)) is not None
+            ]
         d = reply.data
-        for f in model.fields:
-            if start <= f.address and f.end <= start + length:
-                bounds = self._value_range(model, f.name)
-                if bounds is not None:
-                    v = int.from_bytes(d[f.address - start : f.end - start], "little")
-                    if not bounds[0] <= v <= bounds[1]:
-                        return "out_of_range"
+        for a, b, lo, hi in checks:
+            if not lo <= int.from_bytes(d[a:b], "little") <= hi:
+                return "out_of_range"
         return ""
 
     def read_block(self, dxl_id: int, start: int, length: int) -> Reply:
