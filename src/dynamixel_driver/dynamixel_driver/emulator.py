@@ -469,6 +469,8 @@ class EmulatedServo:
     def _table_read(self, address: int, length: int) -> bytes | None:
         if address + length > len(self.table) or length == 0:
             return None
+        if self.out_of_range_position is None and self.short_replies is None:
+            return bytes(self.table[address : address + length])
         data = bytearray(self.table[address : address + length])
         f = self.model.field("present_position")
         if (
