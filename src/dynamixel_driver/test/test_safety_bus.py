@@ -264,7 +264,7 @@ def test_read_status_sees_a_brownout(bus: DynamixelBus, quadruped_bus: ServoBusE
     assert all(r.ok for r in bus.arm().values())
     status = bus.read_status()
     assert all(st.torque_enabled and st.condition_present == () for st in status.values())
-    quadruped_bus.brownout(1.5)
+    quadruped_bus.brownout(2.5)  # outlasts the two 200 ms timeouts below, with stalls
     during = bus.read_status([AX, XL])
     assert all(st.torque_enabled is None and st.reason == "timeout" for st in during.values())
     assert during[XL].condition_present == ("status unreadable (timeout)",)
@@ -296,3 +296,35 @@ def test_condition_present_with_a_hot_servo(
     for i in (6, AX, 2, 4):
         quadruped_bus.servo(i).clear_faults()
     assert all(st.condition_present == () for st in bus.read_status().values())
+
+
+def test_on_the_production_timeout(quadruped_bus: ServoBusEmulator) -> None:
+    """packet_timeout_ms at its production value (4 ms, the default): on these VMs a stall can
+    turn any reply into a timeout, so each step is asked again until it got an answer; what
+    is checked is that an interrupted arm() never moves a servo and a short reply is still
+    rejected, whatever the timing."""
+    b = DynamixelBus(quadruped_bus.port_name, 1_000_000, QUAD.servos)
+    assert b.packet_timeout_ms == 4.0
+    b.open()
+    try:
+        _stale_goals(quadruped_bus)
+        pending = set(b.entries)
+        for _ in range(20):
+            results = b.arm(sorted(pending))
+            pending = {i for i, r in results.items() if not r.ok}
+            if not pending:
+                break
+        assert not pending, results
+        time.sleep(0.1)  # let any chase of a stale goal show
+        for s in quadruped_bus.servos:
+            lo, hi = s.position_envelope()
+            assert hi - lo <= 1.0 and s.torque_enabled, (s.id, lo, hi)
+        quadruped_bus.servo(XL_MID).short_replies = 0
+        for _ in range(20):
+            fb = b.read_feedback()
+            if b.health[XL_MID].invalid_replies["length"]:
+                break
+        assert b.health[XL_MID].invalid_replies["length"] >= 1
+        assert XL_MID not in fb or not fb[XL_MID].valid
+    finally:
+        b.close()
