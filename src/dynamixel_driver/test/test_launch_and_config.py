@@ -6,6 +6,7 @@ import ast
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
 import yaml
 
 from articulated_description import load_servo_map
@@ -41,3 +42,33 @@ def test_configs_name_real_robots_and_ports() -> None:
         assert params["servo_map_port"] in servo_map.ports, path
         assert params["baud_rate"] == servo_map.ports[params["servo_map_port"]].baud_rate
         assert params["control_rate_hz"] > 0 and params["packet_timeout_ms"] > 0
+
+
+def test_configs_set_exactly_the_node_parameters_with_valid_values() -> None:
+    """The YAML files keep step with PARAMS (a renamed parameter would be silently ignored),
+    and every value passes the parameter's own check (type, range, choices)."""
+    pytest.importorskip("rclpy")
+    from articulated_common.parameters import check_value
+    from dynamixel_driver.node import PARAMS
+
+    specs = {p.name: p for p in PARAMS}
+    for path in sorted((PKG / "config").glob("*.yaml")):
+        params = yaml.safe_load(path.read_text())["dynamixel_driver"]["ros__parameters"]
+        assert set(params) == set(specs), (path.name, set(params) ^ set(specs))
+        for name, value in params.items():
+            check_value(specs[name], value)
+
+
+def _readme_default(value: object) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    return '""' if value == "" else str(value)
+
+
+def test_readme_lists_every_parameter_with_its_default() -> None:
+    pytest.importorskip("rclpy")
+    from dynamixel_driver.node import PARAMS
+
+    readme = (PKG / "README.md").read_text()
+    for p in PARAMS:
+        assert f"| `{p.name}` | `{_readme_default(p.default)}` |" in readme, p.name
