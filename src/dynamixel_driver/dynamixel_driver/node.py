@@ -373,7 +373,7 @@ class DynamixelDriverNode(Node):
                         "it gets no goals"
                     )
                 self._not_armed[dxl_id] = r.reason
-        if self._armed:
+        if self._armed and why != "retry":  # a fresh start for the command timeout
             self._command_ref_ns = self.get_clock().now().nanoseconds
         return failed
 

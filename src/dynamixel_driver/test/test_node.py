@@ -645,3 +645,55 @@ def test_parameters_are_validated_on_set(harness: Harness, emulator: ServoBusEmu
     )
     d = node.describe_parameter("velocity_scale")
     assert d.floating_point_range[0].from_value == 0.01 and "fraction" in d.description
+
+
+def test_a_servo_that_cannot_be_armed_gets_no_goals(
+    rclpy_context: Any, emulator: ServoBusEmulator, spin_in_background: Any
+) -> None:
+    """Issue 10 item 1: a servo whose present position cannot be read (its replies carry one
+    data byte) is not armed, reported (ERROR diagnostics, a log), never sent a goal, and armed
+    once it answers properly again."""
+    entry = next(s for s in QUAD.servos if s.id == 5)
+    other = QUAD.by_joint("fl_lift_joint")
+    emulator.servo(5).short_replies = 1
+    h = Harness(rclpy_context, emulator.port_name, spin_in_background)
+    try:
+        wait_for(lambda: any(f"{entry.joint} (id 5) not armed" in m for m in h.logs))
+        assert not emulator.servo(5).torque_enabled
+        wait_for(
+            lambda: (d := h.diag(entry.joint)) and "not armed" in d.message and d.level >= ERROR,
+            what="not-armed diagnostics",
+        )
+        goal = emulator.servo(5).goal_position_ticks
+        h.send([entry.joint, other.joint], [(0.3, [0.4, 0.8])])
+        wait_for(lambda: emulator.servo(other.id).goal_position_ticks == ticks_from_rad(0.8, other))
+        time.sleep(0.3)
+        assert emulator.servo(5).goal_position_ticks == goal  # never a goal
+        writes = [p for p in list(emulator.rx_log) if p.instruction in (0x03, 0x83)]
+        assert writes  # goals were written to the others in the meantime
+        emulator.servo(5).clear_faults()
+        wait_for(lambda: emulator.servo(5).torque_enabled, what="armed by the supervision")
+        wait_for(lambda: "not armed" not in h.diag(entry.joint).message, what="diagnostics")
+    finally:
+        h.close()
+
+
+def test_on_servo_alarm_torque_off(
+    rclpy_context: Any, emulator: ServoBusEmulator, spin_in_background: Any
+) -> None:
+    h = Harness(rclpy_context, emulator.port_name, spin_in_background, on_servo_alarm="torque_off")
+    try:
+        emulator.servo(4).inject("overload")
+        wait_for(lambda: not any(emulator.servo(i).torque_enabled for i in range(1, 11)))
+        control = "dynamixel_driver: control"
+        wait_for(
+            lambda: (
+                (d := h.diagnostics.get(control))
+                and d.level == ERROR
+                and "torque off after alarm on fr_lift_joint" in d.message
+            )
+        )
+        h.send(["fl_lift_joint"], [(0.3, [0.8])])
+        wait_for(lambda: any("torque is off after alarm on fr_lift_joint" in m for m in h.logs))
+    finally:
+        h.close()
