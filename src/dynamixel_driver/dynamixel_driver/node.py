@@ -378,14 +378,20 @@ class DynamixelDriverNode(Node):
         return failed
 
     def _torque_off(self, ids: Iterable[int] | None = None) -> dict[str, str]:
-        """Torque off on ``ids`` (default all), read back; joint -> why, for each not confirmed."""
+        """Torque off on ``ids`` (default all), read back, up to 3 tries a servo; joint -> why,
+        for each not confirmed."""
         ids = list(self._entry) if ids is None else list(ids)
         failed: dict[str, str] = {}
         for dxl_id in ids:
             self._armed.discard(dxl_id)
             self.follower.forget([self._index[dxl_id]])
             why = ""
-            for _ in range(2):  # one retry: a lost reply must not leave a servo on
+            for attempt in range(3):  # a lost reply must not leave a servo on
+                if attempt:
+                    # Let the line go quiet first: after a signal cut a transaction short,
+                    # the rest of its replies may still be arriving (each WRITE clears the
+                    # input buffer before it is sent).
+                    time.sleep(0.05)
                 reply = self.bus.set_torque(False, [dxl_id])[dxl_id]
                 back = self.bus.read(dxl_id, "torque_enable") if reply.ok else reply
                 if back.ok and back.value == 0:
