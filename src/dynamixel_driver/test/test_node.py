@@ -697,3 +697,29 @@ def test_on_servo_alarm_torque_off(
         wait_for(lambda: any("torque is off after alarm on fr_lift_joint" in m for m in h.logs))
     finally:
         h.close()
+
+
+def test_qos_overrides_are_accepted(rclpy_context: Any, emulator: ServoBusEmulator) -> None:
+    """Issue 11 item 6: the standard qos_overrides parameters set a topic's QoS at start
+    (the node is only built here: the port opens in its first control cycle)."""
+    from rclpy.qos import ReliabilityPolicy
+
+    overrides = {
+        "qos_overrides./joint_states.publisher.reliability": "best_effort",
+        "qos_overrides./joint_states.publisher.depth": 5,
+        "qos_overrides./joint_trajectory.subscription.depth": 1,
+    }
+    node = DynamixelDriverNode(
+        context=rclpy_context,
+        parameter_overrides=config_parameters(port=emulator.port_name, **overrides),
+    )
+    try:
+        qos = node._pub_states.qos_profile
+        assert qos.reliability == ReliabilityPolicy.BEST_EFFORT and qos.depth == 5
+        diag_qos = node._pub_diag.qos_profile
+        assert diag_qos.reliability == ReliabilityPolicy.RELIABLE and diag_qos.depth == 10
+        (sub,) = node.subscriptions
+        assert sub.qos_profile.depth == 1
+        assert not emulator.rx_log  # building the node touched no servo
+    finally:
+        node.destroy_node()
