@@ -230,6 +230,10 @@ class DynamixelDriverNode(Node):
             stale_after=p["stale_after"],
             probe_interval_s=p["probe_interval_s"],
         )
+        # Trajectory velocities are checked against the description's limits; velocity_scale
+        # tightens what the set-points do (a plan at the description's limit is followed late,
+        # not refused).
+        self._description_velocity = joint_velocity_limits(self.entries, self._urdf_velocity)
         self._velocity_limits = joint_velocity_limits(
             self.entries, self._urdf_velocity, p["velocity_scale"]
         )
@@ -560,7 +564,7 @@ class DynamixelDriverNode(Node):
                 all_joints=self.joints,
                 limits=self._limits,
                 velocities=[list(p.velocities) for p in msg.points],
-                velocity_limits=self._velocity_limits,
+                velocity_limits=self._description_velocity,
                 clamp=not self._p["reject_out_of_limits"],
             )
             if trajectory.clamped:

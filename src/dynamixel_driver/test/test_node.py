@@ -113,12 +113,19 @@ class Harness:
         with self.lock:
             return self.diagnostics.get(f"dynamixel_driver: {joint}")
 
-    def send(self, joints: list[str], points: list[tuple[float, list[float]]]) -> None:
+    def send(
+        self,
+        joints: list[str],
+        points: list[tuple[float, list[float]]],
+        velocities: list[list[float]] | None = None,
+    ) -> None:
         msg = JointTrajectory()
         msg.joint_names = joints
-        for t, q in points:
+        for k, (t, q) in enumerate(points):
             p = JointTrajectoryPoint()
             p.positions = q
+            if velocities is not None:
+                p.velocities = velocities[k]
             p.time_from_start = Duration(sec=int(t), nanosec=int((t % 1) * 1e9))
             msg.points.append(p)
         self.pub.publish(msg)  # zero stamp: start now
@@ -645,6 +652,15 @@ def test_parameters_are_validated_on_set(harness: Harness, emulator: ServoBusEmu
     )
     d = node.describe_parameter("velocity_scale")
     assert d.floating_point_range[0].from_value == 0.01 and "fraction" in d.description
+
+    # Velocities at the description's limit are still accepted (followed at half of it);
+    # above it, refused with the reason.
+    top = math.tau * 114 / 60  # XL-320
+    harness.logs.clear()
+    harness.send(["fl_lift_joint"], [(0.5, [1.0]), (1.0, [1.2])], [[top], [0.0]])
+    wait_for(lambda: any("followed at the limit (late)" in m for m in harness.logs))
+    harness.send(["fl_lift_joint"], [(0.5, [1.0])], [[top * 1.01]])
+    wait_for(lambda: any("beyond its velocity limit 11.938 rad/s" in m for m in harness.logs))
 
 
 def test_a_servo_that_cannot_be_armed_gets_no_goals(
