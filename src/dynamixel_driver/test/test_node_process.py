@@ -263,3 +263,29 @@ def test_param_dump_loads_back_with_params_file(
     assert code == 0, again.output
     assert second.returncode == 0, second.stderr
     assert yaml.safe_load(second.stdout) == first
+
+
+def test_snake16_config_arms_all_and_sigint_turns_all_off(
+    ros_domain_id: int, tmp_path: Path
+) -> None:
+    """The snake's 16 AX-12A with its shipped YAML: every servo armed, and every one limp and
+    confirmed after SIGINT (issue 11 saw three of them unconfirmed)."""
+    snake = load_servo_map("snake16")
+    ids = [s.id for s in snake.servos]
+    with ServoBusEmulator(snake, link=tmp_path / "ttySNAKE") as bus:
+        config = str(PKG / "config" / "snake16.yaml")
+        cmd = node_command("--params-file", config, "-p", f"port:={bus.port_name}", *PATIENT)
+        driver = Driver(cmd, tmp_path / "driver.log")
+        try:
+            wait_for(lambda: all(bus.servo(i).torque_enabled for i in ids), 60, "all armed")
+        except AssertionError:
+            driver.close()
+            raise AssertionError(driver.output) from None
+        time.sleep(0.5)
+        driver.signal(signal.SIGINT)
+        code = driver.wait()
+        out = driver.output
+        assert code == 0, out
+        assert not any(bus.servo(i).torque_enabled for i in ids), out
+        assert f"torque off confirmed by all {len(ids)} servos" in out, out
+        assert "Failed to publish log message to rosout" not in out, out
