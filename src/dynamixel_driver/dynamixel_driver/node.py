@@ -572,6 +572,11 @@ class DynamixelDriverNode(Node):
                     "trajectory clamped to the joint limits: " + "; ".join(trajectory.clamped)
                 )
             with self._bus_lock:  # the follower is shared with the control cycle
+                armed = {self._index[i] for i in self._armed}
+                if not armed & set(trajectory.indices.tolist()):
+                    raise DynamixelError(
+                        f"none of {list(trajectory.joints)} is armed (yet): see /diagnostics"
+                    )
                 self.follower.start(trajectory, stamp if stamp else now, now)
                 self._command_ref_ns = now
                 self._timed_out = False
