@@ -13,6 +13,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>articulated_common</exec_depend>
   <exec_depend>articulated_description</exec_depend>
   <exec_depend>dynamixel_sdk</exec_depend>
   <exec_depend>python3-serial</exec_depend>
