@@ -74,23 +74,22 @@ class RawFeedbackBus(DynamixelBus):
     """The read path before validation, for comparison only: what the SDK slices, believed."""
 
     def read_feedback(self) -> dict[int, Feedback]:
+        now = self._clock()
         out: dict[int, Feedback] = {}
         groups: dict[tuple[int, int], list[int]] = {}
         for dxl_id, h in self.health.items():
-            if h.model.protocol == 1.0:
-                start, length = h.model.feedback_block
-                data, result, error = self._call(
-                    self._ph[1.0].readTxRx,
-                    self._port,
-                    dxl_id,
-                    start,
-                    length,
-                    reply_delay_ms=self._delay_ms(dxl_id),
-                )
-                self._raw_record(dxl_id, self._reply(dxl_id, data, result, error), start, out)
+            if h.stale and now < h.next_probe:
+                continue  # stale servos as before: asked once a probe interval
+            if h.stale:
+                h.next_probe = now + self.probe_interval_s
+            if h.model.protocol == 1.0 or h.stale:
+                self._raw_single(dxl_id, out)
             else:
                 groups.setdefault(h.model.feedback_block, []).append(dxl_id)
         for (start, length), ids in groups.items():
+            if len(ids) == 1:
+                self._raw_single(ids[0], out)
+                continue
             group = _RawSyncRead(self._require_port(), self._ph[2.0], start, length)
             for dxl_id in ids:
                 group.addParam(dxl_id)
@@ -106,13 +105,32 @@ class RawFeedbackBus(DynamixelBus):
                 self._raw_record(dxl_id, reply, start, out)
         return out
 
+    def _raw_single(self, dxl_id: int, out: dict[int, Feedback]) -> None:
+        h = self.health[dxl_id]
+        start, length = h.model.feedback_block
+        data, result, error = self._call(
+            self._ph[h.model.protocol].readTxRx,
+            self._port,
+            dxl_id,
+            start,
+            length,
+            reply_delay_ms=self._delay_ms(dxl_id),
+        )
+        self._raw_record(dxl_id, self._reply(dxl_id, data, result, error), start, out)
+
     def _raw_record(self, dxl_id: int, reply, start: int, out: dict[int, Feedback]) -> None:
         h = self.health[dxl_id]
         h.attempts += 1
         h.recent.append(reply.ok)
         if not reply.ok:
+            h.consecutive_failures += 1
+            if h.consecutive_failures >= self.stale_after and not h.stale:
+                h.stale = True
+                h.next_probe = self._clock() + self.probe_interval_s
             return
         h.replies += 1
+        h.consecutive_failures = 0
+        h.stale = False
         m, e, d = h.model, h.entry, reply.data
 
         def item(name: str) -> int:
