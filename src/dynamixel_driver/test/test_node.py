@@ -547,6 +547,17 @@ def test_a_1_ms_full_range_trajectory_moves_at_the_velocity_limit(
         first = next(t for t, _, goals in sampler.samples if goals[entry.id] == top)
         half_tick = abs(rad_from_ticks(top, entry) - rad_from_ticks(top - 1, entry)) / 2
         assert first - t_pub >= (d - half_tick) / vmax[j] - 1e-3, (j, first - t_pub)
+        # and the servo itself, held to its Moving Speed, gets there no faster than that
+        there = next(t for t, present, _ in sampler.samples if present[entry.id] == top)
+        register = emulator.servo(entry.id).get("moving_speed")
+        servo_speed = register * model_by_name(entry.model).rad_s_per_speed_unit
+        # the register's unit (0.111 rpm) and its top (1023) leave it within 0.5 % below
+        assert (
+            0.995 * vmax[j]
+            <= servo_speed
+            <= vmax[j] + model_by_name(entry.model).rad_s_per_speed_unit / 2
+        )
+        assert there - t_pub >= (d - 2 * half_tick) / servo_speed - 1e-3, (j, there - t_pub)
     assert any("followed at the limit (late)" in m for m in harness.logs)
     assert sum("followed at the limit" in m for m in harness.logs) == 2  # once per trajectory
 
