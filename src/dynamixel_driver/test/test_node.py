@@ -750,3 +750,32 @@ def test_qos_overrides_are_accepted(rclpy_context: Any, emulator: ServoBusEmulat
         assert not emulator.rx_log  # building the node touched no servo
     finally:
         node.destroy_node()
+
+
+def test_bad_replies_at_torque_on_never_become_goals(
+    harness: Harness, emulator: ServoBusEmulator
+) -> None:
+    """The bug of issue 10: a reply with a valid checksum but no data or an error code was
+    taken as the position right after ~/set_torque true and driven to. Now such a servo is
+    not armed, keeps its goal register, and nothing moves; it is armed once it answers
+    properly."""
+    assert harness.call(harness.set_torque, SetBool.Request(data=False)).success
+    emulator.servo(1).error_status = 0x08  # AX-12A: range error bit in every read reply
+    emulator.servo(3).out_of_range_position = 0xFFFF  # XL-320
+    emulator.servo(8).short_replies = 1  # XL-320: one data byte, CRC correct
+    bad = (1, 3, 8)
+    goals = {i: emulator.servo(i).goal_position_ticks for i in bad}
+    with Sampler(emulator) as sampler:
+        response = harness.call(harness.set_torque, SetBool.Request(data=True))
+        time.sleep(0.5)
+    assert not response.success
+    for dxl_id in bad:
+        joint = next(s.joint for s in QUAD.servos if s.id == dxl_id)
+        assert joint in response.message, response.message
+        assert not emulator.servo(dxl_id).torque_enabled
+        assert emulator.servo(dxl_id).goal_position_ticks == goals[dxl_id]
+    assert all(emulator.servo(i).torque_enabled for i in range(1, 11) if i not in bad)
+    assert_no_lurch(sampler, "set_torque with bad replies")
+    for dxl_id in bad:
+        emulator.servo(dxl_id).clear_faults()
+    wait_for(lambda: all(emulator.servo(i).torque_enabled for i in bad), what="armed later")
