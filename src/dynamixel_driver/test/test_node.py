@@ -779,3 +779,23 @@ def test_bad_replies_at_torque_on_never_become_goals(
     for dxl_id in bad:
         emulator.servo(dxl_id).clear_faults()
     wait_for(lambda: all(emulator.servo(i).torque_enabled for i in bad), what="armed later")
+
+
+def test_command_timeout_hold_set_while_running(
+    harness: Harness, emulator: ServoBusEmulator
+) -> None:
+    """command_timeout_s set live (1 s here; the shipped configs keep it off): hold is a WARN,
+    torque stays on, and the next trajectory is followed."""
+    node = harness.driver
+    assert node.set_parameters([Parameter("command_timeout_s", value=1.0)])[0].successful
+    wait_for(
+        lambda: any(
+            "no trajectory for 1 s after the last one ended: holding" in m for m in harness.logs
+        )
+    )
+    control = "dynamixel_driver: control"
+    wait_for(lambda: (d := harness.diagnostics.get(control)) and d.level == bytes([1]))
+    assert all(emulator.servo(i).torque_enabled for i in range(1, 11))
+    harness.send(["fl_lift_joint"], [(0.3, [0.8])])
+    entry = QUAD.by_joint("fl_lift_joint")
+    wait_for(lambda: emulator.servo(6).present_position_ticks == ticks_from_rad(0.8, entry))
