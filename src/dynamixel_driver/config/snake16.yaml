@@ -15,6 +15,7 @@ dynamixel_driver:
     reopen_interval_s: 0.5
     diagnostics_rate_hz: 1.0
     reject_out_of_limits: true
+    late_trajectory_s: 1.0      # ended at most this long before it arrived: go to its last point
     velocity_scale: 1.0         # of each joint's limit: min(URDF velocity, servo no-load speed)
     acceleration_limit_rad_s2: 0.0  # 0 = none (the servos have no acceleration control)
     status_interval_s: 0.1      # one servo's status read per interval, round robin

@@ -124,6 +124,14 @@ PARAMS = (
         "reject trajectories outside the URDF joint limits; false: clamp them and log an error",
     ),
     Param(
+        "late_trajectory_s",
+        1.0,
+        "a trajectory that ended at most this long before it arrived means 'go to its last "
+        "point' within the velocity limits (a late stop is still a stop); later ones are "
+        "rejected (0: every late one)",
+        range=(0.0, 10.0),
+    ),
+    Param(
         "velocity_scale",
         1.0,
         "fraction of each joint's velocity limit (the lower of the URDF's and the servo "
@@ -577,7 +585,8 @@ class DynamixelDriverNode(Node):
                     raise DynamixelError(
                         f"none of {list(trajectory.joints)} is armed (yet): see /diagnostics"
                     )
-                self.follower.start(trajectory, stamp if stamp else now, now)
+                late_ns = round(self._p["late_trajectory_s"] * 1e9)
+                self.follower.start(trajectory, stamp if stamp else now, now, late_ns)
                 self._command_ref_ns = now
                 self._timed_out = False
                 notes = self.follower.last_start_notes
@@ -586,8 +595,8 @@ class DynamixelDriverNode(Node):
             return
         if notes:  # once per trajectory, not per cycle
             self.get_logger().warning(
-                "trajectory faster than the velocity limits, followed at the limit (late): "
-                + "; ".join(notes)
+                "trajectory late or faster than the velocity limits, followed at the limit "
+                "(late): " + "; ".join(notes)
             )
 
     # ---------------------------------------------------------------- services

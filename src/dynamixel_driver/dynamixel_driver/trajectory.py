@@ -6,7 +6,8 @@ interpolated linearly, or, where the points carry velocities, by cubic Hermite p
 (position and velocity continuous at every point). A new trajectory replaces what is left of
 the old one without a jump: it starts from the set-point the old one had reached when the new
 one arrived (joints it does not name keep their set-point). Points already in the past when
-it arrives are dropped.
+it arrives are dropped; one that ended before it arrived, by less than a given lateness,
+means "go to its last point" (a stop that came late is still a stop).
 
 The *set-point* (what becomes a Goal Position) follows the reference through a rate limiter:
 it never moves faster than the joint's velocity limit and, when an acceleration limit is
@@ -305,21 +306,33 @@ class TrajectoryFollower:
         """Hold: the reference stays where the set-points are (they brake to it if moving)."""
         self._indices = self._knots_t = self._knots_q = self._knots_v = None
 
-    def start(self, trajectory: Trajectory, start_ns: int, now_ns: int) -> None:
+    def start(self, trajectory: Trajectory, start_ns: int, now_ns: int, late_ns: int = 0) -> None:
         """Follow ``trajectory`` from ``start_ns``, replacing the rest of the current one.
 
-        :attr:`last_start_notes` then says which joints the trajectory asks to move faster
-        than their limits (they will arrive late): the one log line of a limited trajectory.
+        A trajectory that ended before it arrived, by at most ``late_ns``, means "go to its
+        last point" (within the limits, from now): a stop or hold that came late is still a
+        stop. Later than that it is refused (DynamixelError), as a sign of wrong stamps or
+        clocks. :attr:`last_start_notes` then says which joints the trajectory asks to move
+        faster than their limits (they will arrive late) and whether it came late: the one
+        log line of such a trajectory.
         """
         absolute = start_ns + trajectory.times_ns
         # A zero stamp means "now" (start_ns == now_ns): then a point at time 0 is a command
         # to go there at once (as fast as the limits allow), not a point in the past.
         future = absolute >= now_ns if start_ns == now_ns else absolute > now_ns
+        late_note: tuple[str, ...] = ()
         if not np.any(future):
-            raise DynamixelError(
-                f"trajectory ended {(now_ns - absolute[-1]) / 1e9:.3f} s before it arrived "
-                "(check header.stamp and the clocks)"
-            )
+            late = now_ns - int(absolute[-1])
+            if late > late_ns:
+                raise DynamixelError(
+                    f"trajectory ended {late / 1e9:.3f} s before it arrived, more than "
+                    f"{late_ns / 1e9:g} s (check header.stamp and the clocks)"
+                )
+            future = np.zeros(len(absolute), dtype=bool)
+            future[-1] = True
+            absolute = absolute.copy()
+            absolute[-1] = now_ns  # its last point, now
+            late_note = (f"it ended {late / 1e9:.3f} s before it arrived: going to its last point",)
         current = self.sample(now_ns)[trajectory.indices]
         idx = trajectory.indices
         t = np.concatenate([[now_ns], absolute[future]]).astype(np.int64)
@@ -329,7 +342,7 @@ class TrajectoryFollower:
             v = np.vstack([self.velocity[idx], trajectory.velocities[future]])
         self._indices, self._knots_t, self._knots_q, self._knots_v = idx, t, q, v
         self.ended_ns = None
-        self.last_start_notes = self._speed_notes(trajectory.joints, idx, t, q, v)
+        self.last_start_notes = late_note + self._speed_notes(trajectory.joints, idx, t, q, v)
 
     def _speed_notes(self, names, idx, t, q, v) -> tuple[str, ...]:
         h = np.diff(t).astype(float) * _NS  # (K,)

@@ -505,9 +505,9 @@ def test_a_1_ms_full_range_trajectory_moves_at_the_velocity_limit(
         record.append((now_ns, q[idx].tolist()))
         return q
 
-    def recorded_start(trajectory, start_ns, now_ns):
+    def recorded_start(trajectory, start_ns, now_ns, *args):
         starts.append(now_ns)
-        return start(trajectory, start_ns, now_ns)
+        return start(trajectory, start_ns, now_ns, *args)
 
     node.follower.sample, node.follower.start = recorded_sample, recorded_start
     with Sampler(emulator) as sampler:
@@ -799,3 +799,25 @@ def test_command_timeout_hold_set_while_running(
     harness.send(["fl_lift_joint"], [(0.3, [0.8])])
     entry = QUAD.by_joint("fl_lift_joint")
     wait_for(lambda: emulator.servo(6).present_position_ticks == ticks_from_rad(0.8, entry))
+
+
+def test_a_late_stop_still_stops(harness: Harness, emulator: ServoBusEmulator) -> None:
+    """A trajectory that ended 0.5 s before it arrived (a loaded machine, a slow network) goes
+    to its last point within the limits; one 3 s late is refused (late_trajectory_s 1 s)."""
+    entry = QUAD.by_joint("fl_lift_joint")
+
+    def stamped(ago_s: float, q: float) -> JointTrajectory:
+        msg = JointTrajectory()
+        msg.joint_names = [entry.joint]
+        stamp = harness.probe.get_clock().now().nanoseconds - round(ago_s * 1e9)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        p = JointTrajectoryPoint()
+        p.positions = [q]
+        msg.points.append(p)
+        return msg
+
+    harness.pub.publish(stamped(3.0, 0.3))
+    wait_for(lambda: any("more than 1 s (check header.stamp" in m for m in harness.logs))
+    harness.pub.publish(stamped(0.5, 0.6))
+    wait_for(lambda: emulator.servo(entry.id).present_position_ticks == ticks_from_rad(0.6, entry))
+    assert any("going to its last point" in m for m in harness.logs)

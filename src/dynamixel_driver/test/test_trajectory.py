@@ -93,8 +93,24 @@ def test_points_in_the_past_are_dropped_and_late_trajectories_rejected() -> None
     f.start(parse(["b"], [S, 3 * S], [[0.9], [0.1]]), start_ns=0, now_ns=2 * S)
     assert f.sample(2 * S)[1] == pytest.approx(0.0)  # from the set-point, not a jump to 0.5
     assert f.sample(3 * S)[1] == pytest.approx(0.1)
-    with pytest.raises(DynamixelError, match=r"ended 4\.000 s before it arrived"):
+    with pytest.raises(DynamixelError, match=r"ended 4\.000 s before it arrived, more than 0 s"):
         f.start(parse(["b"], [S], [[0.5]]), start_ns=0, now_ns=5 * S)
+
+
+def test_a_late_trajectory_within_the_lateness_goes_to_its_last_point() -> None:
+    """A stop that came 0.4 s after its time is still a stop: its last point, at the limit."""
+    f = follower({"a": 1.0, "b": 1.0, "c": 1.0})
+    f.set_current({0: 0.0, 1: 0.0, 2: 0.0})
+    f.sample(10 * S)
+    late = parse(["a", "b"], [S // 2, S], [[0.9, 0.9], [0.2, -0.1]])
+    with pytest.raises(DynamixelError, match=r"more than 0\.3 s"):
+        f.start(late, start_ns=9 * S - 4 * S // 10, now_ns=10 * S, late_ns=3 * S // 10)
+    f.start(late, start_ns=9 * S - 4 * S // 10, now_ns=10 * S, late_ns=S)
+    assert f.last_start_notes[0] == "it ended 0.400 s before it arrived: going to its last point"
+    q = run_cycles(f, 10 * S, 20)
+    assert q[4][:2] == pytest.approx([0.1, -0.1])  # 1 rad/s: 0.1 rad in 0.1 s, b there
+    assert q[9][:2] == pytest.approx([0.2, -0.1])
+    assert not f.active
 
 
 def test_zero_stamp_point_at_time_zero_means_go_now() -> None:
