@@ -589,14 +589,16 @@ class DynamixelDriverNode(Node):
                 self.follower.start(trajectory, stamp if stamp else now, now, late_ns)
                 self._command_ref_ns = now
                 self._timed_out = False
-                notes = self.follower.last_start_notes
+                notes, late = self.follower.last_start_notes, self.follower.last_start_late
         except DynamixelError as exc:
             self.get_logger().error(f"trajectory rejected, no motion: {exc}")
             return
+        if late:
+            self.get_logger().warning(f"trajectory arrived late: {late}, within the limits")
         if notes:  # once per trajectory, not per cycle
             self.get_logger().warning(
-                "trajectory late or faster than the velocity limits, followed at the limit "
-                "(late): " + "; ".join(notes)
+                "trajectory faster than the velocity limits, followed at the limit (late): "
+                + "; ".join(notes)
             )
 
     # ---------------------------------------------------------------- services

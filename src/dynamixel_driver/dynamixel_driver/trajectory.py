@@ -265,7 +265,8 @@ class TrajectoryFollower:
         self.set_limits(velocity_limits, acceleration_limit)
         self.setpoint = np.full(len(self.joints), np.nan)
         self.velocity = np.zeros(len(self.joints))
-        self.last_start_notes: tuple[str, ...] = ()
+        self.last_start_notes: tuple[str, ...] = ()  # joints asked to go faster than allowed
+        self.last_start_late = ""  # how late the last trajectory came, when it had ended
         self.ended_ns: int | None = None  # when the last trajectory was reached
         self._last_ns: int | None = None
         self._indices: np.ndarray | None = None
@@ -313,14 +314,14 @@ class TrajectoryFollower:
         last point" (within the limits, from now): a stop or hold that came late is still a
         stop. Later than that it is refused (DynamixelError), as a sign of wrong stamps or
         clocks. :attr:`last_start_notes` then says which joints the trajectory asks to move
-        faster than their limits (they will arrive late) and whether it came late: the one
-        log line of such a trajectory.
+        faster than their limits (they will arrive late) and :attr:`last_start_late` whether
+        it came late: the one log line of such a trajectory.
         """
         absolute = start_ns + trajectory.times_ns
         # A zero stamp means "now" (start_ns == now_ns): then a point at time 0 is a command
         # to go there at once (as fast as the limits allow), not a point in the past.
         future = absolute >= now_ns if start_ns == now_ns else absolute > now_ns
-        late_note: tuple[str, ...] = ()
+        self.last_start_late = ""
         if not np.any(future):
             late = now_ns - int(absolute[-1])
             if late > late_ns:
@@ -332,7 +333,9 @@ class TrajectoryFollower:
             future[-1] = True
             absolute = absolute.copy()
             absolute[-1] = now_ns  # its last point, now
-            late_note = (f"it ended {late / 1e9:.3f} s before it arrived: going to its last point",)
+            self.last_start_late = (
+                f"it ended {late / 1e9:.3f} s before it arrived: going to its last point"
+            )
         current = self.sample(now_ns)[trajectory.indices]
         idx = trajectory.indices
         t = np.concatenate([[now_ns], absolute[future]]).astype(np.int64)
@@ -342,7 +345,7 @@ class TrajectoryFollower:
             v = np.vstack([self.velocity[idx], trajectory.velocities[future]])
         self._indices, self._knots_t, self._knots_q, self._knots_v = idx, t, q, v
         self.ended_ns = None
-        self.last_start_notes = late_note + self._speed_notes(trajectory.joints, idx, t, q, v)
+        self.last_start_notes = self._speed_notes(trajectory.joints, idx, t, q, v)
 
     def _speed_notes(self, names, idx, t, q, v) -> tuple[str, ...]:
         h = np.diff(t).astype(float) * _NS  # (K,)

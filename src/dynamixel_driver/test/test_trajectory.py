@@ -106,7 +106,7 @@ def test_a_late_trajectory_within_the_lateness_goes_to_its_last_point() -> None:
     with pytest.raises(DynamixelError, match=r"more than 0\.3 s"):
         f.start(late, start_ns=9 * S - 4 * S // 10, now_ns=10 * S, late_ns=3 * S // 10)
     f.start(late, start_ns=9 * S - 4 * S // 10, now_ns=10 * S, late_ns=S)
-    assert f.last_start_notes[0] == "it ended 0.400 s before it arrived: going to its last point"
+    assert f.last_start_late == "it ended 0.400 s before it arrived: going to its last point"
     q = run_cycles(f, 10 * S, 20)
     assert q[4][:2] == pytest.approx([0.1, -0.1])  # 1 rad/s: 0.1 rad in 0.1 s, b there
     assert q[9][:2] == pytest.approx([0.2, -0.1])
