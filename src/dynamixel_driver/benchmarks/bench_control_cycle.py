@@ -40,6 +40,11 @@ DURATION_S = 4.0  # per robot and path
 BLOCK_S = 0.5  # the two paths alternate in blocks of this length
 RETURN_DELAY = 0
 STATUS_ROUNDS = 5  # read_status of every servo, timed after the cycles
+# Every cycle asks every servo: no servo leaves the cycle as stale. Otherwise a stall of the
+# loaded machine makes servos miss 3 timeouts in a row, the cycle shrinks to the sync write
+# (flooding the line, so the once-a-second probes time out too) and "cycles/s" counts
+# cycles that read nothing (seen: 300-600 cycles/s, all of them incomplete).
+NEVER = 10**9
 
 
 class _RawSyncRead(_SyncRead):
@@ -200,8 +205,8 @@ def run(robot: str) -> dict[str, float]:
         args += ["--baud-rate", str(BAUD), "--return-delay", str(RETURN_DELAY)]
         with emulator_process(args):
             buses = {
-                "validated": DynamixelBus(str(link), BAUD, servos, packet_timeout_ms=4.0),
-                "raw": RawFeedbackBus(str(link), BAUD, servos, packet_timeout_ms=4.0),
+                name: cls(str(link), BAUD, servos, packet_timeout_ms=4.0, stale_after=NEVER)
+                for name, cls in (("validated", DynamixelBus), ("raw", RawFeedbackBus))
             }
             buses["validated"].open()
             buses["raw"]._port = buses["validated"]._port  # one port, used in turns
