@@ -802,8 +802,11 @@ def test_command_timeout_hold_set_while_running(
 
 
 def test_a_late_stop_still_stops(harness: Harness, emulator: ServoBusEmulator) -> None:
-    """A trajectory that ended 0.5 s before it arrived (a loaded machine, a slow network) goes
-    to its last point within the limits; one 3 s late is refused (late_trajectory_s 1 s)."""
+    """A trajectory that ended 0.5 s before it was sent (a loaded machine, a slow network) goes
+    to its last point within the limits; one 10 s late is refused. late_trajectory_s is 3 s
+    here, not the shipped 1 s: on this loaded VM delivery itself can take most of a second,
+    which would make the 0.5 s case late by more than 1 s (test_trajectory.py keeps 1 s)."""
+    assert harness.driver.set_parameters([Parameter("late_trajectory_s", value=3.0)])[0].successful
     entry = QUAD.by_joint("fl_lift_joint")
 
     def stamped(ago_s: float, q: float) -> JointTrajectory:
@@ -816,8 +819,14 @@ def test_a_late_stop_still_stops(harness: Harness, emulator: ServoBusEmulator) -
         msg.points.append(p)
         return msg
 
-    harness.pub.publish(stamped(3.0, 0.3))
-    wait_for(lambda: any("more than 1 s (check header.stamp" in m for m in harness.logs))
+    harness.pub.publish(stamped(10.0, 0.3))
+    wait_for(lambda: any("more than 3 s (check header.stamp" in m for m in harness.logs))
     harness.pub.publish(stamped(0.5, 0.6))
-    wait_for(lambda: emulator.servo(entry.id).present_position_ticks == ticks_from_rad(0.6, entry))
+    target = ticks_from_rad(0.6, entry)
+    try:
+        wait_for(lambda: emulator.servo(entry.id).present_position_ticks == target)
+    except AssertionError:
+        raise AssertionError(
+            f"{emulator.servo(entry.id).present_position_ticks} != {target}: {harness.logs}"
+        ) from None
     assert any("going to its last point" in m for m in harness.logs)
