@@ -397,21 +397,23 @@ class DynamixelDriverNode(Node):
         for dxl_id in ids:
             self._armed.discard(dxl_id)
             self.follower.forget([self._index[dxl_id]])
-            why = ""
-            for attempt in range(3):  # a lost reply must not leave a servo on
-                if attempt:
-                    # Let the line go quiet first: after a signal cut a transaction short,
-                    # the rest of its replies may still be arriving (each WRITE clears the
-                    # input buffer before it is sent).
-                    time.sleep(0.05)
+            whys: list[str] = []
+            for pause in (0.0, 0.05, 0.2):  # a lost reply must not leave a servo on
+                # Let the line go quiet before a retry: after a signal cut a transaction
+                # short, or a late reply, the rest of its bytes may still be arriving (each
+                # WRITE clears the input buffer before it is sent).
+                time.sleep(pause)
                 reply = self.bus.set_torque(False, [dxl_id])[dxl_id]
-                back = self.bus.read(dxl_id, "torque_enable") if reply.ok else reply
+                if not reply.ok:
+                    whys.append(f"write: {reply.reason}")
+                    continue
+                back = self.bus.read(dxl_id, "torque_enable")
                 if back.ok and back.value == 0:
-                    why = ""
+                    whys = []
                     break
-                why = back.reason if not back.ok else f"Torque Enable reads {back.value}"
-            if why:
-                failed[self._entry[dxl_id].joint] = why
+                whys.append(f"read back: {back.reason}" if not back.ok else f"reads {back.value}")
+            if whys:
+                failed[self._entry[dxl_id].joint] = ", ".join(whys)
         self.follower.stop()
         return failed
 
