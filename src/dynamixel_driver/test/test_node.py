@@ -525,6 +525,8 @@ def test_a_1_ms_full_range_trajectory_moves_at_the_velocity_limit(
             ),
             what="servos at the upper limits",
         )
+        seen = time.monotonic()  # and the sampler has a sample from after that (load)
+        wait_for(lambda: sampler.samples[-1][0] > seen, what="a sample after arrival")
     t0 = starts[0]
     after = [(t, q) for t, q in record if t >= t0]
     for k, j in enumerate(joints):
