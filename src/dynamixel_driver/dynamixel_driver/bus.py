@@ -771,10 +771,10 @@ class DynamixelBus:
 
         For each servo, in order (each step a WRITE/READ with its status packet):
 
-        1. READ Present Position, validated (length, no instruction error, 0..max tick);
-        2. WRITE Moving Speed from ``moving_speed`` (raw register value, e.g.
+        1. WRITE Moving Speed from ``moving_speed`` (raw register value, e.g.
            :func:`~dynamixel_driver.units.moving_speed_from_rad_s`) where given and the model
            has the item, so the servo's own speed limit is in force before it can move;
+        2. READ Present Position, validated (length, no instruction error, 0..max tick);
         3. WRITE Goal Position = that present position;
         4. READ Goal Position .. Present Position in one block (validated): the goal must be
            what was written and the present position still within ``tolerance_ticks`` of it
@@ -785,9 +785,9 @@ class DynamixelBus:
         A servo is armed (``ok``) only when every step succeeded; otherwise torque is not
         enabled by this call (step 5 not reached) or, if step 5's confirmation failed, the
         goal it would hold is its present position. ``reason`` says which step failed.
-        Cost: 5-6 transactions a servo (4-6 ms a servo in all on the shared test machine,
-        ``make bench`` prints it); meant for start, torque-on requests and recovery, not
-        for the control cycle.
+        Cost: 5-6 transactions a servo (2-6 ms a servo in all on the shared test machine,
+        more under heavy load; ``make bench`` prints it); meant for start, torque-on
+        requests and recovery, not for the control cycle.
         """
         ids = list(self.entries) if ids is None else list(ids)
         return {
@@ -844,11 +844,11 @@ class DynamixelBus:
         11-43), 39 on the XL-320 (12-50), validated like feedback. On the line that is
         8 + 6 + 33 = 47 bytes (0.47 ms at 1 Mbps) for an AX-12A and 14 + 11 + 39 = 64 bytes
         (0.64 ms) for an XL-320, plus the servo's return delay and the Python of one SDK
-        transaction: 2-4 ms a servo in all on the shared test machine (``make bench``
-        prints it, also in control cycles). Call it at a low rate, a few servos at a time
-        (round robin), not every control cycle. Alarms come from the status error byte
-        (Protocol 1.0) and Hardware Error Status (Protocol 2.0); limits are read each time
-        (EEPROM, so they may have been changed by another tool).
+        transaction: 1-7 ms a servo in all on the shared test machine, depending on its
+        load (``make bench`` prints it, also in control cycles). Call it at a low rate, a
+        few servos at a time (round robin), not every control cycle. Alarms come from the
+        status error byte (Protocol 1.0) and Hardware Error Status (Protocol 2.0); limits are
+        read each time (EEPROM, so they may have been changed by another tool).
         """
         ids = list(self.entries) if ids is None else list(ids)
         out = {}
