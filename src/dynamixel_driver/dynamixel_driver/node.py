@@ -316,6 +316,8 @@ class DynamixelDriverNode(Node):
             self._limits_changed = True  # applied by the next control cycle, on the bus too
         if new["command_timeout_s"] != self._p["command_timeout_s"]:
             self._timed_out = False
+        if new["on_servo_alarm"] == "continue":
+            self._hold_reason = ""  # the user chose to go on despite the alarm
         self._p = new
         return SetParametersResult(successful=True)
 

@@ -832,3 +832,16 @@ def test_a_late_stop_still_stops(harness: Harness, emulator: ServoBusEmulator) -
             f"{emulator.servo(entry.id).present_position_ticks} != {target}: {harness.logs}"
         ) from None
     assert any("going to its last point" in m for m in harness.logs)
+
+
+def test_continue_ends_a_hold_after_an_alarm(harness: Harness, emulator: ServoBusEmulator) -> None:
+    emulator.servo(4).inject("overload")  # fr_lift_joint
+    wait_for(lambda: any("alarm: overload; on_servo_alarm hold" in m for m in harness.logs))
+    harness.send(["fl_lift_joint"], [(0.3, [0.8])])
+    wait_for(lambda: any("holding after an alarm on fr_lift_joint" in m for m in harness.logs))
+    node = harness.driver
+    assert node.set_parameters([Parameter("on_servo_alarm", value="continue")])[0].successful
+    harness.send(["fl_lift_joint"], [(0.3, [0.8])])
+    entry = QUAD.by_joint("fl_lift_joint")
+    wait_for(lambda: emulator.servo(6).present_position_ticks == ticks_from_rad(0.8, entry))
+    assert emulator.servo(4).torque_limit == 0  # the alarmed servo itself stays shut down
