@@ -3,11 +3,14 @@
 Levels use the values of ``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2,
 STALE 3. A servo is
 
-- STALE when it stopped answering (no reply for ``stale_after`` cycles in a row),
+- STALE when it stopped answering usably (no valid reply for ``stale_after`` cycles in a
+  row: timeouts, corrupt or rejected replies; the message names the last cause),
 - ERROR when it reports an alarm condition (overload, overheating, input voltage), or had
   one since its last reboot (the alarm shutdown latches: Torque Limit stays 0),
-- WARN when some of its recent transactions failed (timeouts, corrupt replies) or it
-  reported an error about an instruction (checksum/CRC, range, angle limit, ...),
+- WARN when some of its recent transactions failed (timeouts, corrupt replies, replies
+  that came back intact but were rejected by the bus's validation: wrong length, error
+  status, value out of range) or it reported an error about an instruction (checksum/CRC,
+  range, angle limit, ...),
 - OK otherwise.
 """
 
@@ -15,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dynamixel_driver.bus import ALARM_FLAGS, ServoHealth
+from dynamixel_driver.bus import ALARM_FLAGS, INVALID_REASONS, ServoHealth
 
 __all__ = ["ERROR", "OK", "STALE", "WARN", "ServoDiagnostic", "servo_diagnostic"]
 
@@ -35,7 +38,13 @@ def servo_diagnostic(h: ServoHealth, replies_per_s: float | None = None) -> Serv
     others = sorted(set(h.flags) - ALARM_FLAGS)
     recent_fail = len(h.recent) - sum(h.recent)
     if h.stale:
-        level, message = STALE, f"stale: no reply for {h.consecutive_failures} cycles"
+        level = STALE
+        message = f"stale: no reply for {h.consecutive_failures} cycles"
+        if h.last_failure and h.last_failure != "timeout":
+            message = (
+                f"stale: no usable reply for {h.consecutive_failures} cycles "
+                f"(last: {h.last_failure})"
+            )
     elif alarms:
         level, message = ERROR, "alarm: " + ", ".join(alarms)
     elif h.alarms_seen:
@@ -45,6 +54,9 @@ def servo_diagnostic(h: ServoHealth, replies_per_s: float | None = None) -> Serv
         parts = []
         if recent_fail:
             parts.append(f"{recent_fail} of the last {len(h.recent)} transactions failed")
+            rejected = [f"{r} {n}" for r, n in h.invalid_replies.items() if n]
+            if rejected:
+                parts.append("replies rejected (since start): " + ", ".join(rejected))
         if others:
             parts.append("status errors: " + ", ".join(others))
         level, message = WARN, "; ".join(parts)
@@ -64,6 +76,7 @@ def servo_diagnostic(h: ServoHealth, replies_per_s: float | None = None) -> Serv
         ("timeouts", str(h.timeouts)),
         ("corrupt", str(h.corrupt)),
         ("status_errors", str(h.status_errors)),
+        *((f"invalid_{r}", str(h.invalid_replies.get(r, 0))) for r in INVALID_REASONS),
         ("reply_ratio", f"{h.reply_ratio:.3f}"),
         ("stale", str(h.stale).lower()),
     ]
