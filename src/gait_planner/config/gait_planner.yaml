@@ -1,16 +1,20 @@
-# Parameters of gait_planner_node (ROS 2 parameter file; the node also reads its defaults here).
+# Parameters of gait_planner_node (ROS 2 parameter file, loaded with --params-file; every
+# parameter, its range and meaning: `ros2 run gait_planner gait_planner_node --help`).
 gait_planner_node:
   ros__parameters:
     robot: quadruped            # quadruped | snake16
     gait: optimal               # quadruped: a gait of gait_file (snake, lizard, optimal); snake16: a preset
     gait_file: ""               # "" = config/quadruped_gaits.yaml (quadruped) or the snake presets
-    frequency: 0.0              # gait cycles per second; 0 = the gait's own frequency
+    frequency: 0.0              # gait cycles per second; 0 = the gait's own; bounded by the joints' velocity limits
     amplitude_scale: 1.0        # scales every joint angle (ramped over transition_s)
     horizon_s: 2.0              # length of each published trajectory
     dt_s: 0.05                  # spacing of its points
     publish_period_s: 0.5       # re-published this often (must be shorter than horizon_s)
     transition_s: 1.0           # amplitude ramps and gait cross-fades last this long
-    autostart: true             # publish from the start, else wait for ~/start
+    autostart: true             # start once a complete /joint_states has arrived, else wait for ~/start
     direction: 1                # 1 forwards, -1 the gait run backwards
     phase: 0.0                  # rad; set while stopped: where in its cycle the gait (re)starts
     topic: /joint_trajectory
+    joint_state_topic: /joint_states
+    joint_state_timeout_s: 0.5  # a start needs every joint measured within this
+    ramp_velocity_scale: 0.5    # a start ramps from the measured pose at most at this fraction of each joint's limit
