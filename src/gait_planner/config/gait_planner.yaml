@@ -5,7 +5,8 @@ gait_planner_node:
     robot: quadruped            # quadruped | snake16
     gait: optimal               # quadruped: a gait of gait_file (snake, lizard, optimal); snake16: a preset
     gait_file: ""               # "" = config/quadruped_gaits.yaml (quadruped) or the snake presets
-    frequency: 0.0              # gait cycles per second; 0 = the gait's own; bounded by the joints' velocity limits
+    use_gait_frequency: true    # each gait at its own frequency; false: at `frequency`
+    frequency: 0.5              # Hz, with use_gait_frequency false; bounded by the joints' velocity limits
     amplitude_scale: 1.0        # scales every joint angle (ramped over transition_s)
     horizon_s: 2.0              # length of each published trajectory
     dt_s: 0.05                  # spacing of its points

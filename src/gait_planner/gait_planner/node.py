@@ -67,11 +67,16 @@ PARAMS = (
         "for snake16)",
     ),
     Param(
+        "use_gait_frequency",
+        True,
+        "run each gait at its own frequency (gait file, preset); false: at frequency",
+    ),
+    Param(
         "frequency",
-        0.0,
-        "gait cycles per second (0 = the gait's own); refused above the gait's speed bound "
-        "(no joint faster than its URDF velocity limit)",
-        range=(0.0, 20.0),
+        0.5,
+        "gait cycles per second, used when use_gait_frequency is false; refused above the "
+        "gait's speed bound (no joint faster than its URDF velocity limit)",
+        range=(0.01, 20.0),
     ),
     Param(
         "amplitude_scale",
@@ -183,7 +188,7 @@ class GaitPlannerNode(Node):
             gait,
             self.joint_names,
             self.limits,
-            p["frequency"],
+            self._frequency_param(p),
             p["amplitude_scale"],
             p["transition_s"],
             t,
@@ -251,8 +256,9 @@ class GaitPlannerNode(Node):
             if self.gen.running:
                 self._publish_plan()
 
-    def _publish_plan(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+    def _publish_plan(self, now_ns: int | None = None) -> None:
+        if now_ns is None:
+            now_ns = self.get_clock().now().nanoseconds
         s = self.gen.sample(now_ns * 1e-9, self._param("horizon_s"), self._param("dt_s"))
         clipped = (s.position_clipped, s.velocity_clipped)
         if clipped != self._clipped:  # said once per change, not with every plan
@@ -300,7 +306,8 @@ class GaitPlannerNode(Node):
     # -- start, stop, measured pose -----------------------------------------------------------
     def _start(self) -> tuple[bool, str]:
         """Start from the measured pose (under the lock); ``(started, message)``."""
-        now = self._now()
+        now_ns = self.get_clock().now().nanoseconds
+        now = now_ns * 1e-9
         q, why = self.measured.pose(now, self._param("joint_state_timeout_s"))
         if q is None:
             return False, (
@@ -308,7 +315,7 @@ class GaitPlannerNode(Node):
                 "only from the measured pose"
             )
         ramp_s = self.gen.start(now, q, self._param("ramp_velocity_scale"))
-        self._publish_plan()
+        self._publish_plan(now_ns)  # the first point is the measured pose
         return True, f"running (ramp of {ramp_s:.2f} s from the measured pose)"
 
     def _on_joint_state(self, msg: JointState) -> None:
@@ -353,6 +360,11 @@ class GaitPlannerNode(Node):
 
     # -- parameters ---------------------------------------------------------------------------
     @staticmethod
+    def _frequency_param(p: dict) -> float:
+        """The generator's frequency: 0 is the gait's own."""
+        return 0.0 if p["use_gait_frequency"] else float(p["frequency"])
+
+    @staticmethod
     def _cross_check(p: dict) -> str:
         """Checks between parameters (the specs check each alone); ``""`` if none fails."""
         if p["direction"] not in (1, -1):
@@ -389,7 +401,12 @@ class GaitPlannerNode(Node):
     def _apply_parameters(self, params) -> SetParametersResult:
         """Check every change against everything in force, then make them all (or none)."""
         names = {spec.name for spec in PARAMS}
-        changes = {prm.name: prm.value for prm in params if prm.name in names}
+        # a value equal to the one in force is no change (``ros2 param load`` of a dump sets all)
+        changes = {
+            prm.name: prm.value
+            for prm in params
+            if prm.name in names and prm.value != self._param(prm.name)
+        }
         if not changes:
             return SetParametersResult(successful=True)
         p = {n: self._param(n) for n in names} | changes
@@ -408,9 +425,15 @@ class GaitPlannerNode(Node):
                 gait = load_gait_source(self.robot, p["gait"], p["gait_file"] or None)
             except (GaitError, ValueError, OSError) as exc:
                 return refuse(str(exc))
-        if "phase" in changes and self.gen.running and changes["phase"] != self._param("phase"):
+        if "phase" in changes and self.gen.running:
             return refuse("phase can be set only while stopped: a running gait's phase never jumps")
-        frequency = float(p["frequency"]) if ("frequency" in changes or gait) else None
+        if "frequency" in changes and p["use_gait_frequency"]:
+            return refuse(
+                "frequency is used only with use_gait_frequency false (set both at once); "
+                f"the gait's own {self.gen.frequency_hz:.4g} Hz is in force"
+            )
+        f_changed = "frequency" in changes or "use_gait_frequency" in changes
+        frequency = self._frequency_param(p) if (f_changed or gait) else None
         problem = self.gen.speed_problem(
             t,
             gait=gait,
@@ -430,9 +453,9 @@ class GaitPlannerNode(Node):
         if "transition_s" in changes:
             self.gen.transition_s = float(p["transition_s"])
         if gait is not None:
-            self.gen.set_gait(gait, t, float(p["frequency"]))
-        elif "frequency" in changes:
-            self.gen.set_frequency(float(p["frequency"]), t)
+            self.gen.set_gait(gait, t, self._frequency_param(p))
+        elif f_changed:
+            self.gen.set_frequency(self._frequency_param(p), t)
         if "amplitude_scale" in changes:
             self.gen.set_amplitude(float(p["amplitude_scale"]), t)
         if "direction" in changes:

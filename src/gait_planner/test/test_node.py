@@ -1,9 +1,13 @@
 """gait_planner_node over real DDS (loopback): trajectories arrive, are re-published before they
-run out, and stay continuous across a parameter change; start/stop services work."""
+run out and stay continuous across a parameter change; start and stop; motion safety (issue 10
+item 7): every invalid parameter refused with the old value kept, a stopped planner silent, the
+first plan from a displaced pose within the velocity limits, a saturating gait clipped exactly
+to the limits the driver has."""
 
 from __future__ import annotations
 
 import itertools
+import math
 import threading
 import time
 
@@ -24,85 +28,298 @@ def _stamp(msg) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def test_node_publishes_continuous_rolling_trajectories(rclpy_context, spin_in_background) -> None:
-    from rclpy.executors import MultiThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from std_srvs.srv import Trigger
-    from trajectory_msgs.msg import JointTrajectory
+def _times(msg) -> np.ndarray:
+    ns = [p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec for p in msg.points]
+    return np.array(ns, float) * 1e-9
 
-    from articulated_description import actuated_joint_names
-    from gait_planner.node import GaitPlannerNode
 
-    planner = GaitPlannerNode(
-        context=rclpy_context,
-        parameter_overrides=[
-            Parameter("horizon_s", value=1.0),
-            Parameter("publish_period_s", value=0.3),
-            Parameter("dt_s", value=0.02),
-        ],
-    )
-    listener = Node("listener", context=rclpy_context)
-    received: list = []
-    lock = threading.Lock()
+class Harness:
+    """The planner and a listener node (trajectories in, joint states out) on one executor."""
 
-    def on_msg(msg):
-        with lock:
-            received.append(msg)
+    def __init__(self, context, spin_in_background, **overrides) -> None:
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+        from sensor_msgs.msg import JointState
+        from std_srvs.srv import Trigger
+        from trajectory_msgs.msg import JointTrajectory
 
-    listener.create_subscription(JointTrajectory, "/joint_trajectory", on_msg, 10)
-    stop_client = listener.create_client(Trigger, "/gait_planner_node/stop")
-    start_client = listener.create_client(Trigger, "/gait_planner_node/start")
-    executor = MultiThreadedExecutor(context=rclpy_context)
-    executor.add_node(planner)
-    executor.add_node(listener)
-    stop_spinning = spin_in_background(executor)
+        from gait_planner.node import GaitPlannerNode
 
-    def wait_for(n: int, timeout: float = 20.0) -> list:
+        self.planner = GaitPlannerNode(
+            context=context,
+            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+        )
+        self.listener = Node("listener", context=context)
+        self.received: list = []
+        self.lock = threading.Lock()
+        self.measured: np.ndarray | None = None  # published as /joint_states at 20 Hz
+        self.listener.create_subscription(JointTrajectory, "/joint_trajectory", self._on_msg, 100)
+        self._js_pub = self.listener.create_publisher(JointState, "/joint_states", 10)
+        self.listener.create_timer(0.05, self._publish_joint_state)
+        self._JointState = JointState
+        self._Trigger = Trigger
+        self.clients = {
+            n: self.listener.create_client(Trigger, f"/gait_planner_node/{n}")
+            for n in ("start", "stop")
+        }
+        self.executor = MultiThreadedExecutor(context=context)
+        self.executor.add_node(self.planner)
+        self.executor.add_node(self.listener)
+        self.stop_spinning = spin_in_background(self.executor)
+
+    def _on_msg(self, msg) -> None:
+        with self.lock:
+            self.received.append(msg)
+
+    def _publish_joint_state(self) -> None:
+        if self.measured is None:
+            return
+        msg = self._JointState()
+        msg.name = list(self.planner.joint_names)
+        msg.position = [float(x) for x in self.measured]
+        self._js_pub.publish(msg)
+
+    def count(self) -> int:
+        with self.lock:
+            return len(self.received)
+
+    def wait_for(self, n: int, timeout: float = 20.0) -> list:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            with lock:
-                if len(received) >= n:
-                    return list(received)
+            with self.lock:
+                if len(self.received) >= n:
+                    return list(self.received)
             time.sleep(0.02)
-        raise AssertionError(f"only {len(received)} trajectories arrived")
+        raise AssertionError(f"only {self.count()} trajectories arrived, {n} expected")
 
-    try:
-        msgs = wait_for(4)
-        assert msgs[-1].joint_names == actuated_joint_names("quadruped")
-        for a, b in itertools.pairwise(msgs):
-            horizon_end = _stamp(a) + 1.0
-            assert _stamp(b) < horizon_end, "re-published before the previous horizon ran out"
-            assert np.allclose(_interp(a, _stamp(b)), b.points[0].positions, atol=0.02)
-        n = len(wait_for(1))
-        result = planner.set_parameters([Parameter("frequency", value=1.0)])
-        assert result[0].successful
-        msgs = wait_for(n + 3)
-        after = msgs[n:]
-        # the first plan after the change starts where the plan before it was at that time
-        before = msgs[n - 1]
-        assert np.allclose(
-            _interp(before, _stamp(after[0])), after[0].points[0].positions, atol=0.02
-        )
-        for a, b in itertools.pairwise(after):
-            assert np.allclose(_interp(a, _stamp(b)), b.points[0].positions, atol=0.02)
-        assert planner.gen.frequency_hz == pytest.approx(1.0)
-        assert not planner.set_parameters([Parameter("frequency", value=-1.0)])[0].successful
-        # stop: a single holding point; start: the rolling horizon again
-        assert stop_client.wait_for_service(timeout_sec=5.0)
-        fut = stop_client.call_async(Trigger.Request())
-        deadline = time.monotonic() + 5
+    def call(self, name: str, timeout: float = 10.0):
+        client = self.clients[name]
+        assert client.wait_for_service(timeout_sec=timeout)
+        fut = client.call_async(self._Trigger.Request())
+        deadline = time.monotonic() + timeout
         while not fut.done() and time.monotonic() < deadline:
             time.sleep(0.02)
-        assert fut.result().success and not planner.gen.running
-        time.sleep(0.4)
-        with lock:
-            assert len(received[-1].points) == 1
-        fut = start_client.call_async(Trigger.Request())
-        while not fut.done() and time.monotonic() < deadline + 5:
+        assert fut.done(), f"~/{name} did not answer"
+        return fut.result()
+
+    def wait_until_measured(self, timeout: float = 10.0) -> None:
+        """Until the planner has a complete, fresh joint state."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.planner._lock:
+                q, _ = self.planner.measured.pose(self.planner._now(), 0.5)
+            if q is not None:
+                return
             time.sleep(0.02)
-        assert fut.result().success and planner.gen.running
-    finally:
-        stop_spinning()
-        planner.destroy_node()
-        listener.destroy_node()
+        raise AssertionError("the planner never received a complete /joint_states")
+
+    def close(self) -> None:
+        self.stop_spinning()
+        self.planner.destroy_node()
+        self.listener.destroy_node()
+
+
+@pytest.fixture
+def harness(rclpy_context, spin_in_background):
+    made = []
+
+    def make(**overrides) -> Harness:
+        h = Harness(rclpy_context, spin_in_background, **overrides)
+        made.append(h)
+        return h
+
+    yield make
+    for h in made:
+        h.close()
+
+
+def test_node_publishes_continuous_rolling_trajectories(harness) -> None:
+    from rclpy.parameter import Parameter
+
+    from articulated_description import actuated_joint_names
+
+    h = harness(horizon_s=1.0, publish_period_s=0.3, dt_s=0.02)
+    planner = h.planner
+    assert h.count() == 0  # autostart waits for a measured pose
+    h.measured = planner.gen.pose(planner._now())  # the robot stands in the gait's start shape
+    msgs = h.wait_for(4)
+    assert msgs[-1].joint_names == actuated_joint_names("quadruped")
+    for a, b in itertools.pairwise(msgs):
+        horizon_end = _stamp(a) + 1.0
+        assert _stamp(b) < horizon_end, "re-published before the previous horizon ran out"
+        assert np.allclose(_interp(a, _stamp(b)), b.points[0].positions, atol=0.02)
+    n = len(h.wait_for(1))
+    result = planner.set_parameters_atomically(
+        [Parameter("use_gait_frequency", value=False), Parameter("frequency", value=1.0)]
+    )
+    assert result.successful, result.reason
+    msgs = h.wait_for(n + 3)
+    after = msgs[n:]
+    # the first plan after the change starts where the plan before it was at that time
+    before = msgs[n - 1]
+    assert np.allclose(_interp(before, _stamp(after[0])), after[0].points[0].positions, atol=0.02)
+    for a, b in itertools.pairwise(after):
+        assert np.allclose(_interp(a, _stamp(b)), b.points[0].positions, atol=0.02)
+    assert planner.gen.frequency_hz == pytest.approx(1.0)
+    # stop: a single holding point; start: the rolling horizon again
+    response = h.call("stop")
+    assert response.success and not planner.gen.running
+    time.sleep(0.4)
+    with h.lock:
+        assert len(h.received[-1].points) == 1
+    response = h.call("start")
+    assert response.success and planner.gen.running, response.message
+
+
+def test_stopped_planner_is_silent_and_starts_from_the_measured_pose(harness) -> None:
+    """Stopped: nothing on /joint_trajectory for 5 s (so a user's own trajectory is never
+    overridden); no start without a measured pose; the first plan from a displaced pose ramps
+    from it with every consecutive pair of points within the velocity limits; a stop sends
+    one hold and then nothing for 5 s."""
+    from rclpy.parameter import Parameter
+
+    h = harness(autostart=False)
+    planner = h.planner
+    lo, hi, vmax = planner.limits.lower, planner.limits.upper, planner.limits.velocity
+    response = h.call("start")
+    assert not response.success and "not started" in response.message
+    assert "joint state" in response.message
+    time.sleep(5.0)
+    assert h.count() == 0, "a stopped planner published"
+    # a pose far from the gait's start: every joint at one of its limits
+    displaced = np.where(np.arange(len(lo)) % 2, lo, hi)
+    h.measured = displaced
+    h.wait_until_measured()
+    response = h.call("start")
+    assert response.success, response.message
+    scale = planner.get_parameter("ramp_velocity_scale").value
+    ramp_s = planner.gen.ramp_end - _stamp(h.wait_for(1)[0])
+    assert ramp_s > 0.3  # a real ramp: the back joints travel up to 2.5 rad
+    msgs = h.wait_for(math.ceil(ramp_s / 0.5) + 3)
+    first = msgs[0]
+    assert np.array_equal(first.points[0].positions, displaced)  # from where the robot is
+    for msg in msgs:
+        t = _times(msg)
+        q = np.array([p.positions for p in msg.points])
+        speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+        assert np.all(speed <= vmax), "a consecutive pair of points exceeds a velocity limit"
+        ramp = t[1:] + _stamp(msg) <= planner.gen.ramp_end
+        # ramp portion: within ramp_velocity_scale of the limits (ns rounding of the times)
+        assert np.all(speed[ramp] <= scale * vmax * (1 + 1e-6))
+        assert np.all((q >= lo) & (q <= hi))
+    # the phase of a running gait never jumps
+    assert not planner.set_parameters([Parameter("phase", value=1.0)])[0].successful
+    response = h.call("stop")
+    assert response.success and response.message == "stopped"
+    time.sleep(0.3)
+    n = h.count()
+    with h.lock:
+        assert len(h.received[-1].points) == 1  # the one hold
+    time.sleep(5.0)
+    assert h.count() == n, "a stopped planner published after its hold"
+    assert h.call("stop").message == "already stopped"
+    assert h.count() == n
+
+
+INVALID = [
+    ("frequency", math.inf),
+    ("frequency", math.nan),
+    ("frequency", 0.0),
+    ("frequency", -1.0),
+    ("frequency", 1e6),
+    ("frequency", 1.0),  # use_gait_frequency is true: refused, not silently ignored
+    ("dt_s", 0.0),
+    ("dt_s", -0.05),
+    ("dt_s", math.nan),
+    ("dt_s", 0.5),  # 4 points per cycle at 0.5 Hz
+    ("horizon_s", 0.3),  # not longer than publish_period_s (0.5)
+    ("horizon_s", math.inf),
+    ("amplitude_scale", math.nan),
+    ("amplitude_scale", -1.0),
+    ("amplitude_scale", 3.0),
+    ("transition_s", 0.0),
+    ("transition_s", math.nan),
+    ("direction", 0),
+    ("direction", 2),
+    ("phase", math.nan),
+    ("phase", math.inf),
+    ("phase", 1.0),  # while running
+    ("gait", "moonwalk"),
+    ("robot", "snake16"),  # read-only
+    ("publish_period_s", 0.2),  # read-only
+    ("ramp_velocity_scale", 0.0),
+    ("joint_state_timeout_s", -1.0),
+]
+
+
+def test_every_invalid_parameter_is_refused_and_the_old_value_kept(harness) -> None:
+    from rclpy.parameter import Parameter
+
+    h = harness()
+    planner = h.planner
+    h.measured = planner.gen.pose(planner._now())
+    h.wait_for(1)
+    assert planner.gen.running
+    for name, value in INVALID:
+        old = planner.get_parameter(name).value
+        result = planner.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful, f"{name}={value!r} accepted"
+        assert result.reason, f"{name}={value!r} refused without a reason"
+        assert planner.get_parameter(name).value == old
+    # atomic sets are refused as a whole: the speed bound (upper back at 5 Hz: 18.8 rad/s)
+    result = planner.set_parameters_atomically(
+        [Parameter("use_gait_frequency", value=False), Parameter("frequency", value=5.0)]
+    )
+    assert not result.successful and "velocity limit" in result.reason and "Hz" in result.reason
+    assert planner.get_parameter("use_gait_frequency").value is True
+    assert planner.gen.frequency_hz == pytest.approx(0.5)
+    # ... and the node keeps planning, finite and within the limits
+    n = h.count()
+    msgs = h.wait_for(n + 3)
+    for msg in msgs[n:]:
+        q = np.array([p.positions for p in msg.points])
+        assert np.all(np.isfinite(q)) and len(msg.points) == 41
+        assert np.all((q >= planner.limits.lower) & (q <= planner.limits.upper))
+    result = planner.set_parameters_atomically(
+        [Parameter("use_gait_frequency", value=False), Parameter("frequency", value=1.2)]
+    )
+    assert result.successful, result.reason
+    assert planner.gen.frequency_hz == pytest.approx(1.2)
+
+
+SNAKE_BIG_WAVES = (
+    "big_waves: {A_odd: 0.3, A_even: 1.8, psi_odd: 0.6, psi_even: 0.6,"
+    " nu_odd: 3.14159, nu_even: 3.14159, eta: 1.5708}\n"
+)
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "snake16"])
+def test_saturating_gait_is_published_exactly_within_the_limits(
+    harness, robot: str, tmp_path
+) -> None:
+    """Every published point lies in [lower, upper] of joint_limits(robot), no tolerance, and
+    the saturated joints sit exactly on them; the gait keeps running (one cycle observed)."""
+    from articulated_description import load_servo_map
+
+    if robot == "quadruped":  # legs at 2 x 0.6 rad against +-pi/3 shoulders
+        overrides = {"amplitude_scale": 2.0}
+    else:  # lateral waves of 1.8 rad against +-pi/2
+        path = tmp_path / "presets.yaml"
+        path.write_text(SNAKE_BIG_WAVES)
+        overrides = {"robot": "snake16", "gait": "big_waves", "gait_file": str(path)}
+    h = harness(**overrides)
+    planner = h.planner
+    h.measured = planner.gen.pose(planner._now())
+    msgs = h.wait_for(5)  # 2 s cycle, 2 s horizons every 0.5 s
+    servo_map = load_servo_map(robot)
+    lower = np.array([servo_map.by_joint(j).min_rad for j in planner.joint_names])
+    upper = np.array([servo_map.by_joint(j).max_rad for j in planner.joint_names])
+    on_limit = np.zeros(len(lower), bool)
+    for msg in msgs:
+        q = np.array([p.positions for p in msg.points])
+        assert np.all(q >= lower) and np.all(q <= upper)
+        on_limit |= np.any((q == lower) | (q == upper), axis=0)
+    saturating = {"quadruped": "fr_shoulder_joint", "snake16": "joint_02"}[robot]
+    assert on_limit[planner.joint_names.index(saturating)]
+    assert planner.gen.running

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from gait_planner.serpenoid import GaitError
-from gait_planner.trajectory import JointLimits, TrajectoryGenerator, load_gait_source
+from gait_planner.trajectory import (
+    JointLimits,
+    MeasuredPose,
+    TrajectoryGenerator,
+    load_gait_source,
+    ramp_sample,
+)
 
 
 @pytest.fixture(params=["quadruped", "snake16"])
@@ -93,3 +99,146 @@ def test_unknown_gaits_are_reported() -> None:
         load_gait_source("quadruped", "moonwalk")
     with pytest.raises(GaitError, match="no snake gait"):
         load_gait_source("snake16", "optimal")
+
+
+# -- safety (issue 10, items 6-7) ---------------------------------------------------------------
+
+ROBOT_GAITS = [("quadruped", "optimal"), ("snake16", "sidewinding"), ("snake16", "slithering")]
+
+
+def _saturating_source(robot: str, tmp_path):
+    """A gait whose amplitude goes past a joint limit: the quadruped's legs at 2 x 0.6 rad
+    (shoulders +-1.047 rad), a snake gait with 1.8 rad lateral waves (joints +-pi/2)."""
+    if robot == "quadruped":
+        return load_gait_source(robot, "optimal"), 2.0
+    path = tmp_path / "big_waves.yaml"
+    path.write_text(
+        "big_waves: {A_odd: 0.3, A_even: 1.8, psi_odd: 0.6, psi_even: 0.6,"
+        " nu_odd: 3.14159, nu_even: 3.14159, eta: 1.5708}\n"
+    )
+    return load_gait_source(robot, "big_waves", path), 1.0
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "snake16"])
+def test_limits_are_the_descriptions_which_the_driver_uses(robot: str) -> None:
+    """One source: the planner's limits are joint_limits(robot), bit for bit, and so are the
+    driver's servo-map bounds (ServoEntry.min_rad/max_rad, filled from the same reader)."""
+    from articulated_description import load_servo_map
+    from articulated_description.description import joint_limits
+
+    names, limits = JointLimits.from_description(robot)
+    reference = joint_limits(robot)
+    assert names == list(reference)
+    servo_map = load_servo_map(robot)
+    for i, name in enumerate(names):
+        assert limits.lower[i] == reference[name].lower  # exact, no tolerance
+        assert limits.upper[i] == reference[name].upper
+        assert limits.velocity[i] == reference[name].velocity
+        entry = servo_map.by_joint(name)
+        assert (entry.min_rad, entry.max_rad) == (limits.lower[i], limits.upper[i])
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "snake16"])
+def test_saturating_gait_is_clipped_exactly_to_the_limits(robot: str, tmp_path) -> None:
+    names, limits = JointLimits.from_description(robot)
+    source, amplitude = _saturating_source(robot, tmp_path)
+    gen = TrajectoryGenerator(source, names, limits, amplitude_scale=amplitude)
+    assert gen.speed_problem(0.0) == ""  # saturating, not too fast
+    s = gen.sample(0.0, 4.0, 0.01)
+    assert s.position_clipped
+    assert np.all(s.positions >= limits.lower) and np.all(s.positions <= limits.upper)
+    hit_upper = np.any(s.positions == limits.upper, axis=0)
+    hit_lower = np.any(s.positions == limits.lower, axis=0)
+    # every clipped joint sits on its limit, exactly (lift joints rest on theirs: 0 = ground)
+    assert set(s.position_clipped) <= {names[i] for i in np.flatnonzero(hit_upper | hit_lower)}
+
+
+def test_speed_bound_is_the_gaits_peak_joint_speed() -> None:
+    """sidewinding: lateral joints A_even sin(psi n + theta + eta), so dq/dtheta peaks at
+    A_even = 0.6 rad and f_max = v / (2 pi 0.6) with v the AX-12A's 6.178 rad/s."""
+    names, limits = JointLimits.from_description("snake16")
+    gen = TrajectoryGenerator(load_gait_source("snake16", "sidewinding"), names, limits)
+    expected = limits.velocity[1] / (2 * np.pi * 0.6)
+    assert gen.max_frequency() == pytest.approx(expected, rel=2e-3)
+    assert gen.max_frequency() <= expected  # the margin errs on the safe side
+    assert gen.max_frequency(2.0) == pytest.approx(expected / 2, rel=2e-3)
+    f_max = gen.max_frequency()
+    assert gen.speed_problem(0.0, frequency_hz=0.999 * f_max) == ""
+    reason = gen.speed_problem(0.0, frequency_hz=1.01 * f_max)
+    assert "joint_" in reason and "velocity limit" in reason and f"{f_max:.4g} Hz" in reason
+    # at the bound, the sampled plan is inside every joint's limit
+    gen.set_frequency(0.999 * f_max, 0.0)
+    s = gen.sample(0.0, 3.0, 0.005)
+    assert np.all(np.abs(np.diff(s.positions, axis=0)) / 0.005 <= limits.velocity)
+
+
+@pytest.mark.parametrize(("robot", "gait"), ROBOT_GAITS)
+def test_transitions_are_bounded_too(robot: str, gait: str) -> None:
+    """An amplitude ramp or a cross-fade too steep for transition_s is refused; one allowed
+    stays within the limits on a fine sampling."""
+    names, limits = JointLimits.from_description(robot)
+    gen = TrajectoryGenerator(load_gait_source(robot, gait), names, limits, transition_s=0.1)
+    assert "amplitude ramp" in gen.speed_problem(0.0, amplitude_scale=0.0)
+    gen.transition_s = 2.0
+    assert gen.speed_problem(0.0, amplitude_scale=0.3) == ""
+    gen.set_amplitude(0.3, 0.0)
+    other = load_gait_source(robot, "lizard" if robot == "quadruped" else "turn_in_place")
+    assert gen.speed_problem(1.0, gait=other, frequency_hz=0.0) == ""
+    gen.set_gait(other, 1.0)
+    dt = 0.002
+    s = gen.sample(0.0, 4.0, dt)
+    assert np.all(np.abs(np.diff(s.positions, axis=0)) / dt <= limits.velocity)
+
+
+@pytest.mark.parametrize(("robot", "gait"), ROBOT_GAITS)
+def test_start_ramps_from_a_displaced_pose_within_the_limits(robot: str, gait: str) -> None:
+    names, limits = JointLimits.from_description(robot)
+    gen = TrajectoryGenerator(load_gait_source(robot, gait), names, limits)
+    gen.stop(0.0)
+    displaced = np.where(np.arange(len(names)) % 2, limits.lower, limits.upper)
+    scale = 0.5
+    ramp_s = gen.start(10.0, displaced, velocity_scale=scale)
+    assert ramp_s > 0 and gen.ramp_end == pytest.approx(10.0 + ramp_s)
+    dt = 0.05
+    s = gen.sample(10.0, ramp_s + 2.0, dt)
+    assert np.array_equal(s.positions[0], displaced)  # from where the robot is
+    speed = np.abs(np.diff(s.positions, axis=0)) / np.diff(s.times)[:, None]
+    assert np.all(speed <= scale * limits.velocity + 1e-12)
+    assert np.all(np.abs(s.velocities) <= limits.velocity)
+    # the slowest joint's ramp uses its whole allowance (the ramp is as short as allowed)
+    fine = gen.sample(10.0, ramp_s, ramp_s / 1000)
+    peak = np.max(np.abs(np.diff(fine.positions, axis=0)) / (ramp_s / 1000), axis=0)
+    assert np.max(peak / (scale * limits.velocity)) == pytest.approx(1.0, abs=1e-3)
+    # after the ramp the gait runs from its start: the pose at ramp end + t is the gait's at t
+    ref = TrajectoryGenerator(load_gait_source(robot, gait), names, limits)
+    ref.stop(0.0)
+    ref.start(0.0)
+    assert np.allclose(gen.pose(10.0 + ramp_s + 0.7), ref.pose(0.7))
+
+
+def test_ramp_sample_moves_a_stopped_gait_within_the_limits() -> None:
+    _, limits = JointLimits.from_description("quadruped")
+    q0, q1 = limits.lower.copy(), limits.upper.copy()
+    s = ramp_sample(q0, q1, limits, 5.0, 0.05, 0.5)
+    assert np.array_equal(s.positions[0], q0) and np.array_equal(s.positions[-1], q1)
+    speed = np.abs(np.diff(s.positions, axis=0)) / np.diff(s.times)[:, None]
+    assert np.all(speed <= 0.5 * limits.velocity + 1e-12)
+    one = ramp_sample(q1, q1, limits, 5.0, 0.05, 0.5)
+    assert len(one.times) == 1 and one.times[0] == pytest.approx(5.05)
+
+
+def test_measured_pose_takes_only_sane_values() -> None:
+    names, limits = JointLimits.from_description("snake16")
+    m = MeasuredPose(names, limits)
+    q, why = m.pose(0.0, 0.5)
+    assert q is None and "joint_01" in why
+    assert "dropped" in m.update(names, [0.0] * 15, 0.0)
+    assert "refused" in m.update(names[:2], [float("nan"), 182.0], 0.0)
+    assert m.update(names[:8], [0.1] * 8, 0.0) == ""
+    assert m.pose(0.1, 0.5)[0] is None  # half the joints only
+    assert m.update([*names[8:], "not_a_joint"], [1.6] * 8 + [99.0], 0.2) == ""
+    q, why = m.pose(0.3, 0.5)
+    assert why == "" and np.all(q[:8] == 0.1)
+    assert np.all(q[8:] == limits.upper[8:])  # 1.6 rad: beyond pi/2 by less than the margin
+    assert m.pose(0.7, 0.5)[0] is None  # the first half is stale by then
+    assert m.rejected == 3
