@@ -323,3 +323,118 @@ def test_saturating_gait_is_published_exactly_within_the_limits(
     saturating = {"quadruped": "fr_shoulder_joint", "snake16": "joint_02"}[robot]
     assert on_limit[planner.joint_names.index(saturating)]
     assert planner.gen.running
+
+
+# -- the real ros2 command line (ros2cli, installed in the workspace's venv) ---------------------
+
+
+def _ros2_env() -> tuple[str, dict]:
+    """The ``ros2`` executable and an environment where it finds its own verbs."""
+    import os
+    import shutil
+    import sys
+    from pathlib import Path
+
+    exe = shutil.which("ros2") or str(Path(sys.executable).parent / "ros2")
+    if not Path(exe).exists():
+        pytest.skip("the ros2 command line is not installed (../shared/tools/ros2-clients-install)")
+    env = dict(os.environ)
+    marker = Path(sys.prefix) / "share/ament_index/resource_index/packages/ros2cli"
+    if marker.exists():  # ros2cli installed into the venv registers its packages there
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join(
+            p for p in (env.get("AMENT_PREFIX_PATH", ""), sys.prefix) if p
+        )
+    env["PYTHONUNBUFFERED"] = "1"
+    return exe, env
+
+
+def test_help_exits_0_without_starting() -> None:
+    import subprocess
+
+    ros2, env = _ros2_env()
+    out = subprocess.run(
+        [ros2, "run", "gait_planner", "gait_planner_node", "--help"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "Parameters" in out.stdout and "use_gait_frequency" in out.stdout
+    assert "/joint_trajectory" in out.stdout and "~/start" in out.stdout
+    assert "gait_planner_node]" not in out.stdout + out.stderr  # no node was made: no log
+
+
+def test_ros2_param_cli_refuses_with_the_nodes_reason_and_dump_reloads(
+    ros_domain_id: int, tmp_path
+) -> None:
+    """``ros2 param set`` prints the node's reason for a refused value; ``ros2 param dump``
+    gives a file that ``--params-file`` accepts and that reproduces the configuration."""
+    import os
+    import signal
+    import subprocess
+
+    ros2, env = _ros2_env()
+    node = "/gait_planner_node"
+    # no daemon left behind; 2 s of discovery per call (the default 0.5 s misses nodes on a
+    # loaded 2-core VM: "Node not found")
+    cli = ["--no-daemon", "--spin-time", "2"]
+
+    def param(*args: str) -> str:
+        out = subprocess.run(
+            [ros2, "param", args[0], *cli, node, *args[1:]],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        return out.stdout + out.stderr
+
+    def start(*ros_args: str) -> subprocess.Popen:
+        proc = subprocess.Popen(
+            [ros2, "run", "gait_planner", "gait_planner_node", "--ros-args", *ros_args],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,  # its own process group: ros2 run and the node it runs
+        )
+        deadline = time.monotonic() + 60
+        while "Boolean value is" not in param("get", "autostart"):
+            assert proc.poll() is None, proc.stdout.read()
+            assert time.monotonic() < deadline, "the node did not come up"
+        return proc
+
+    def end(proc: subprocess.Popen) -> str:
+        # Ctrl-C reaches the whole process group (ros2 run waits for the node it started)
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            raise
+        assert proc.returncode == 0, out
+        return out
+
+    proc = start("-p", "autostart:=false")
+    try:
+        out = param("set", "dt_s", "0.0")
+        assert "Setting parameter failed" in out and "dt_s" in out
+        assert "Set parameter successful" in param("set", "use_gait_frequency", "false")
+        out = param("set", "frequency", "5.0")  # the node's own reason: the speed bound
+        assert "Setting parameter failed" in out and "velocity limit" in out, out
+        assert "Double value is: 0.5" in param("get", "frequency")
+        assert "Set parameter successful" in param("set", "frequency", "1.0")
+        dump = tmp_path / "dump.yaml"
+        dump.write_text(param("dump"))
+        assert "frequency: 1.0" in dump.read_text()
+    finally:
+        end(proc)
+    proc = start("--params-file", str(dump))
+    try:
+        assert "Double value is: 1.0" in param("get", "frequency")
+        assert "Boolean value is: False" in param("get", "use_gait_frequency")
+    finally:
+        log = end(proc)
+    assert "rosout" not in log  # no "Failed to publish log message to rosout"
