@@ -401,11 +401,16 @@ class GaitPlannerNode(Node):
     def _apply_parameters(self, params) -> SetParametersResult:
         """Check every change against everything in force, then make them all (or none)."""
         names = {spec.name for spec in PARAMS}
-        # a value equal to the one in force is no change (``ros2 param load`` of a dump sets all)
+        # A value equal to the one in force is no change (``ros2 param load`` of a dump sets
+        # them all), except a phase set while stopped: it puts the gait at that point of its
+        # cycle again (the gait may have run on since the parameter was last set).
         changes = {
             prm.name: prm.value
             for prm in params
-            if prm.name in names and prm.value != self._param(prm.name)
+            if prm.name in names
+            and (
+                prm.value != self._param(prm.name) or (prm.name == "phase" and not self.gen.running)
+            )
         }
         if not changes:
             return SetParametersResult(successful=True)

@@ -220,6 +220,21 @@ def test_stopped_planner_is_silent_and_starts_from_the_measured_pose(harness) ->
     assert h.count() == n, "a stopped planner published after its hold"
     assert h.call("stop").message == "already stopped"
     assert h.count() == n
+    # a phase set while stopped (even the value already set: the gait ran on since) puts the
+    # gait there and moves the robot once, from the measured pose, within the ramp's limits
+    h.measured = displaced
+    time.sleep(0.3)
+    assert planner.set_parameters([Parameter("phase", value=0.0)])[0].successful
+    ramp = h.wait_for(n + 1)[n]
+    assert float(planner.gen.phase(planner._now())) == 0.0
+    t = _times(ramp)
+    q = np.array([p.positions for p in ramp.points])
+    assert len(ramp.points) > 2 and np.array_equal(q[0], displaced)
+    assert np.array_equal(q[-1], planner.gen.pose(0.0))
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    assert np.all(speed <= scale * vmax * (1 + 1e-6))
+    time.sleep(1.0)
+    assert h.count() == n + 1  # once
 
 
 INVALID = [
