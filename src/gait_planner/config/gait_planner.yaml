@@ -17,5 +17,5 @@ gait_planner_node:
     phase: 0.0                  # rad; set while stopped: where in its cycle the gait (re)starts
     topic: /joint_trajectory
     joint_state_topic: /joint_states
-    joint_state_timeout_s: 0.5  # a start needs every joint measured within this
+    joint_state_timeout_s: 2.0  # a start needs every joint measured within this
     ramp_velocity_scale: 0.5    # a start ramps from the measured pose at most at this fraction of each joint's limit

@@ -51,6 +51,8 @@ NODE_NAME = "gait_planner_node"
 MAX_POINTS = 10_000
 #: A gait cycle is sampled by at least this many points (dt_s <= 1 / (N f)).
 MIN_POINTS_PER_CYCLE = 8
+#: A stop's holding point is this far ahead (s), so that a late delivery still honours it.
+HOLD_LEAD_S = 0.5
 
 PARAMS = (
     Param("robot", "quadruped", "robot description to plan for", choices=ROBOTS, read_only=True),
@@ -133,8 +135,9 @@ PARAMS = (
     ),
     Param(
         "joint_state_timeout_s",
-        0.5,
-        "a joint's measured position older than this (s) does not count for a start",
+        2.0,
+        "a joint's measured position older than this (s) does not count for a start (a "
+        "stopped robot holds still; a driver missing replies updates some joints seldom)",
         range=(0.01, 60.0),
     ),
     Param(
@@ -235,9 +238,14 @@ class GaitPlannerNode(Node):
     def _param(self, name: str):
         return self.get_parameter(name).value
 
-    def _message(self, t0_ns: int, s: TrajectorySample, moving: bool) -> JointTrajectory:
+    def _message(
+        self, t0_ns: int, s: TrajectorySample, moving: bool, on_arrival: bool = False
+    ) -> JointTrajectory:
+        """``s`` with times from ``t0_ns``; stamped ``t0_ns``, or 0 if ``on_arrival``: the
+        trajectory_msgs convention for "start when received" (the driver's too)."""
         msg = JointTrajectory()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0_ns, 1_000_000_000)
+        if not on_arrival:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0_ns, 1_000_000_000)
         msg.joint_names = list(self.joint_names)
         t0 = t0_ns * 1e-9
         for t, q, v in zip(s.times, s.positions, s.velocities, strict=True):
@@ -274,13 +282,22 @@ class GaitPlannerNode(Node):
         self.pub.publish(self._message(now_ns, s, True))
 
     def _publish_hold(self) -> None:
-        """Stop the running gait: one point, ``dt_s`` ahead, where the plan is then."""
+        """Stop the running gait where the plan is ``dt_s`` from now: one point, reached
+        ``HOLD_LEAD_S`` (or ``dt_s``, if longer) from now.
+
+        The lead is for a driver that takes the message late (a stalled VM delayed it by
+        0.3 s in the workspace's tests): a hold whose time has passed on arrival would be
+        rejected and the rest of the running plan played out. Arriving early, the driver
+        covers the last ``dt_s`` of the gait's motion over the lead, slower than the gait.
+        """
         now_ns = self.get_clock().now().nanoseconds
-        t_hold = now_ns * 1e-9 + self._param("dt_s")
-        q = self.gen.pose(t_hold)
-        self.gen.stop(t_hold)
+        dt = self._param("dt_s")
+        q = self.gen.pose(now_ns * 1e-9 + dt)
+        self.gen.stop(now_ns * 1e-9 + dt)
+        t_hold = now_ns * 1e-9 + max(dt, HOLD_LEAD_S)
         s = TrajectorySample(np.array([t_hold]), q[None, :], np.zeros((1, len(q))))
         self.pub.publish(self._message(now_ns, s, False))
+        self.get_logger().info("stopped: one holding point published")
 
     def _publish_ramp_to_pose(self) -> None:
         """Stopped: move once from the measured pose to the gait's (new) pose."""
@@ -292,7 +309,12 @@ class GaitPlannerNode(Node):
             return
         scale = self._param("ramp_velocity_scale")
         s = ramp_sample(q, self.gen.pose(now), self.limits, now, self._param("dt_s"), scale)
-        self.pub.publish(self._message(now_ns, s, len(s.times) > 1))
+        # stamped 0: the robot is at rest, so the ramp runs whenever it arrives, whole
+        self.pub.publish(self._message(now_ns, s, len(s.times) > 1, on_arrival=True))
+        self.get_logger().info(
+            f"stopped gait moved to its new pose: a ramp of {s.times[-1] - now:.2f} s "
+            "from the measured pose"
+        )
 
     def _on_kick(self) -> None:
         self._kick.cancel()
@@ -356,7 +378,6 @@ class GaitPlannerNode(Node):
         with self._lock:
             if self.gen.running:
                 self._publish_hold()
-                self.get_logger().info("stopped: holding point published")
 
     # -- parameters ---------------------------------------------------------------------------
     @staticmethod

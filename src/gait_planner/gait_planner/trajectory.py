@@ -182,6 +182,7 @@ def ramp_sample(
     t = np.append(t0 + dt_s * np.arange(k), t0 + T)
     u = (t - t0) / T
     q = limits.clip(qa + smoothstep(u)[:, None] * (qb - qa))
+    q[-1] = qb  # exactly (qa + (qb - qa) need not round to qb)
     v = (6.0 * u * (1.0 - u) / T)[:, None] * (qb - qa)
     return TrajectorySample(t, q, v)
 

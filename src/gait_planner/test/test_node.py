@@ -154,11 +154,14 @@ def test_node_publishes_continuous_rolling_trajectories(harness) -> None:
         [Parameter("use_gait_frequency", value=False), Parameter("frequency", value=1.0)]
     )
     assert result.successful, result.reason
+    t_change = planner.gen._t_anchor  # the phase was re-anchored there
     msgs = h.wait_for(n + 3)
-    after = msgs[n:]
-    # the first plan after the change starts where the plan before it was at that time
-    before = msgs[n - 1]
-    assert np.allclose(_interp(before, _stamp(after[0])), after[0].points[0].positions, atol=0.02)
+    before = [m for m in msgs if _stamp(m) <= t_change][-1]
+    after = [m for m in msgs if _stamp(m) > t_change]
+    # the plan in force at the change and the new frequency's plan agree at the change (the
+    # phase is continuous), and what is published after it is the new plan
+    assert np.allclose(_interp(before, t_change), planner.gen.pose(t_change), atol=0.02)
+    assert np.allclose(after[0].points[0].positions, planner.gen.pose(_stamp(after[0])))
     for a, b in itertools.pairwise(after):
         assert np.allclose(_interp(a, _stamp(b)), b.points[0].positions, atol=0.02)
     assert planner.gen.frequency_hz == pytest.approx(1.0)
@@ -215,7 +218,9 @@ def test_stopped_planner_is_silent_and_starts_from_the_measured_pose(harness) ->
     time.sleep(0.3)
     n = h.count()
     with h.lock:
-        assert len(h.received[-1].points) == 1  # the one hold
+        hold = h.received[-1]
+        assert len(hold.points) == 1  # the one hold, far enough ahead to survive a late delivery
+    assert _times(hold)[0] == pytest.approx(0.5)
     time.sleep(5.0)
     assert h.count() == n, "a stopped planner published after its hold"
     assert h.call("stop").message == "already stopped"
@@ -230,6 +235,7 @@ def test_stopped_planner_is_silent_and_starts_from_the_measured_pose(harness) ->
     t = _times(ramp)
     q = np.array([p.positions for p in ramp.points])
     assert len(ramp.points) > 2 and np.array_equal(q[0], displaced)
+    assert _stamp(ramp) == 0.0  # runs when it arrives, whole (the robot is at rest)
     assert np.array_equal(q[-1], planner.gen.pose(0.0))
     speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
     assert np.all(speed <= scale * vmax * (1 + 1e-6))
