@@ -322,6 +322,7 @@ def test_saturating_gait_is_published_exactly_within_the_limits(
     """Every published point lies in [lower, upper] of joint_limits(robot), no tolerance, and
     the saturated joints sit exactly on them; the gait keeps running (one cycle observed)."""
     from articulated_description import load_servo_map
+    from dynamixel_driver.trajectory import parse_trajectory
 
     if robot == "quadruped":  # legs at 2 x 0.6 rad against +-pi/3 shoulders
         overrides = {"amplitude_scale": 2.0}
@@ -337,10 +338,21 @@ def test_saturating_gait_is_published_exactly_within_the_limits(
     lower = np.array([servo_map.by_joint(j).min_rad for j in planner.joint_names])
     upper = np.array([servo_map.by_joint(j).max_rad for j in planner.joint_names])
     on_limit = np.zeros(len(lower), bool)
+    driver_limits = {e.joint: (e.min_rad, e.max_rad) for e in servo_map.servos}
     for msg in msgs:
         q = np.array([p.positions for p in msg.points])
         assert np.all(q >= lower) and np.all(q <= upper)
         on_limit |= np.any((q == lower) | (q == upper), axis=0)
+        # the driver's own check, rejecting (not clamping) what lies outside its limits
+        ns = [p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec for p in msg.points]
+        parse_trajectory(
+            list(msg.joint_names),
+            ns,
+            [list(p.positions) for p in msg.points],
+            all_joints=list(driver_limits),
+            limits=driver_limits,
+            clamp=False,
+        )
     saturating = {"quadruped": "fr_shoulder_joint", "snake16": "joint_02"}[robot]
     assert on_limit[planner.joint_names.index(saturating)]
     assert planner.gen.running
