@@ -381,7 +381,7 @@ def _ros2_env() -> tuple[str, dict]:
     return exe, env
 
 
-def test_help_exits_0_without_starting() -> None:
+def test_help_exits_0_without_starting(ros_domain_id: int) -> None:
     import subprocess
 
     ros2, env = _ros2_env()
@@ -396,6 +396,16 @@ def test_help_exits_0_without_starting() -> None:
     assert "Parameters" in out.stdout and "use_gait_frequency" in out.stdout
     assert "/joint_trajectory" in out.stdout and "~/start" in out.stdout
     assert "gait_planner_node]" not in out.stdout + out.stderr  # no node was made: no log
+    # a start value the node would refuse later: no node, exit 1, the reason said
+    out = subprocess.run(
+        [ros2, "run", "gait_planner", "gait_planner_node", "--ros-args", "-p", "horizon_s:=0.3"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 1
+    assert "publish_period_s (0.5) must be shorter than horizon_s (0.3)" in out.stdout + out.stderr
 
 
 def test_ros2_param_cli_refuses_with_the_nodes_reason_and_dump_reloads(
