@@ -359,7 +359,9 @@ class GaitPlannerNode(Node):
                 response.success, response.message = True, "already running"
                 return response
             response.success, response.message = self._start()
-        if not response.success:
+        if response.success:
+            self.get_logger().info(f"~/start: {response.message}")
+        else:
             self.get_logger().warn(response.message)
         return response
 
