@@ -19,7 +19,8 @@ Safety (issue 10, items 6-7):
   and a cross-fade ``a max|g_new - g_old| / transition_s``.
 - A start from rest ramps from the measured pose (:meth:`TrajectoryGenerator.start` with
   ``q_from``) to the gait's pose by a smoothstep ``s(u) = 3u^2 - 2u^3`` whose peak speed
-  ``1.5 |dq| / T`` is ``velocity_scale`` times the slowest joint's limit (:func:`ramp_duration`);
+  ``1.5 |dq_j| / T`` is at most ``velocity_scale`` times each joint's limit, with equality for
+  the joint that needs longest (:func:`ramp_duration`);
   the phase starts running when the ramp ends. :func:`ramp_sample` is the same motion on its own
   (a stopped gait moved to a new pose).
 - Samples are clipped to the joint limits and velocities to the joints' limits; every clip is
