@@ -175,6 +175,7 @@ def test_node_publishes_continuous_rolling_trajectories(harness) -> None:
     assert response.success and planner.gen.running, response.message
 
 
+@pytest.mark.slow
 def test_stopped_planner_is_silent_and_starts_from_the_measured_pose(harness) -> None:
     """Stopped: nothing on /joint_trajectory for 5 s (so a user's own trajectory is never
     overridden); no start without a measured pose; the first plan from a displaced pose ramps
@@ -381,6 +382,7 @@ def _ros2_env() -> tuple[str, dict]:
     return exe, env
 
 
+@pytest.mark.slow
 def test_help_exits_0_without_starting(ros_domain_id: int) -> None:
     import subprocess
 
@@ -408,6 +410,7 @@ def test_help_exits_0_without_starting(ros_domain_id: int) -> None:
     assert "publish_period_s (0.5) must be shorter than horizon_s (0.3)" in out.stdout + out.stderr
 
 
+@pytest.mark.slow
 def test_ros2_param_cli_refuses_with_the_nodes_reason_and_dump_reloads(
     ros_domain_id: int, tmp_path
 ) -> None:
