@@ -84,11 +84,14 @@ def declare(node, params: Iterable[Param]) -> dict[str, Any]:
     for p in params:
         ptype = _PARAMETER_TYPES[p.type]
         if p.type.endswith("_array") and not p.default:
-            node.declare_parameter(p.name, ptype, descriptor(p))
+            d = descriptor(p)
+            node.declare_parameter(p.name, ptype, d)
             try:
                 node.get_parameter(p.name)  # given at start (an override)
             except ParameterUninitializedException:
-                node.set_parameters([Parameter(p.name, ptype, [])])
+                # with the descriptor given, rclpy skips its read-only check (as it does when
+                # declaring); set_parameters would refuse a read-only parameter and leave it unset
+                node._set_parameters_atomically_common([Parameter(p.name, ptype, [])], {p.name: d})
         else:
             default = float(p.default) if p.type == "double" else p.default
             node.declare_parameter(p.name, default, descriptor(p))

@@ -15,8 +15,25 @@ Transport (Motive's Data Streaming settings, "Transmission Type"):
 * unicast: the server sends frames to the address the client's commands came from, i.e. the
   command socket, which therefore receives both replies and frames.
 
+Authenticated source. Every datagram's sender is checked before a byte of it is parsed:
+
+* command replies (server info, model definitions, responses) are accepted only on the command
+  socket and only from ``(server_address, command_port)``, where our requests went;
+* frames of data are accepted from the senders in ``allowed_senders`` (``"a.b.c.d"``: any port,
+  ``"a.b.c.d:port"``: that port); empty (the default) means the server's address on the
+  multicast data socket (Motive sends multicast from an ephemeral port) and
+  ``(server_address, command_port)`` on the command socket (unicast frames);
+* everything else is dropped unparsed and counted per sender in
+  :attr:`ReceiverStats.rejected_senders` (shown in ``/diagnostics``). Non-frame messages on the
+  data socket are dropped too (``unexpected_on_data``): model definitions are re-requested on
+  the command channel when a frame says the tracked models changed.
+
+UDP has no authentication: a host that can forge the server's source address and port is not
+kept out by this; anything else on the network (or another program on this machine) is.
+
 Bad input (truncated packets, wrong message ids, lengths that lie, unknown versions, garbage)
-is counted in :class:`ReceiverStats` and never stops the thread.
+is counted in :class:`ReceiverStats` and never stops the thread; a frame whose timestamps the
+clock estimate rejects (:mod:`mocap_bridge.timing`) is counted and not delivered.
 """
 
 from __future__ import annotations
@@ -49,9 +66,9 @@ from .protocol import (
     encode_packet,
     split_packet,
 )
-from .timing import CaptureClock
+from .timing import CaptureClock, ClockConfig
 
-__all__ = ["FrameEvent", "NatNetReceiver", "ReceiverConfig", "ReceiverStats"]
+__all__ = ["FrameEvent", "NatNetReceiver", "ReceiverConfig", "ReceiverStats", "parse_senders"]
 
 _log = logging.getLogger(__name__)
 
@@ -70,6 +87,8 @@ class ReceiverConfig:
     retry_period_s: float = 1.0
     keepalive_period_s: float = 1.0
     receive_buffer_bytes: int = 1 << 20
+    allowed_senders: tuple[str, ...] = ()
+    clock: ClockConfig = field(default_factory=ClockConfig)
 
 
 @dataclass(frozen=True)
@@ -110,6 +129,43 @@ class ReceiverStats:
     last_error: str = ""
     system_latency_ns: int = 0
     errors: list[str] = field(default_factory=list)
+    rejected_packets: int = 0
+    rejected_senders: dict[str, int] = field(default_factory=dict)
+    unexpected_on_data: int = 0
+    bad_timestamps: int = 0
+    clock_steps: int = 0
+
+
+#: Distinct rejected senders counted one by one; the rest are summed under "other".
+MAX_REJECTED_SENDERS = 16
+
+
+def parse_senders(
+    entries: tuple[str, ...] | list[str],
+) -> tuple[frozenset[str], frozenset[tuple[str, int]]]:
+    """``(addresses, (address, port) pairs)`` of an allow-list; NatNetError on a bad entry.
+
+    Host names are resolved once, here.
+    """
+    hosts: set[str] = set()
+    pairs: set[tuple[str, int]] = set()
+    for entry in entries:
+        text = entry.strip()
+        host, sep, port = text.rpartition(":") if ":" in text else (text, "", "")
+        try:
+            ip = socket.gethostbyname(host)
+            if sep:
+                number = int(port)
+                if not 0 < number < 65536:
+                    raise ValueError(port)
+                pairs.add((ip, number))
+            else:
+                hosts.add(ip)
+        except (OSError, ValueError) as exc:
+            raise NatNetError(
+                f"allowed_senders entry {entry!r} is not 'address' or 'address:port': {exc}"
+            ) from exc
+    return frozenset(hosts), frozenset(pairs)
 
 
 class NatNetReceiver:
@@ -136,17 +192,26 @@ class NatNetReceiver:
         clock_ns: Callable[[], int] = time.time_ns,
         on_status: Callable[[bool, str], None] | None = None,
         on_models: Callable[[tuple[RigidBodyDescription, ...]], None] | None = None,
+        on_warning: Callable[[str], None] | None = None,
     ) -> None:
         self.config = config
         self.on_frame = on_frame
         self.clock_ns = clock_ns
         self.on_status = on_status
         self.on_models = on_models
+        self.on_warning = on_warning
         self.stats = ReceiverStats()
         self.server_info: ServerInfo | None = None
         self.bodies: dict[int, RigidBodyDescription] = {}
         self._names: dict[int, str] = {}
-        self._clock = CaptureClock(0)
+        self._clock = CaptureClock(0, config=config.clock)
+        try:
+            self._server_ip = socket.gethostbyname(config.server_address)
+        except OSError as exc:
+            raise NatNetError(
+                f"server_address {config.server_address!r} does not resolve: {exc}"
+            ) from exc
+        self._allowed_hosts, self._allowed_pairs = parse_senders(config.allowed_senders)
         self._version: tuple[int, int] | None = None
         self._cmd: socket.socket | None = None
         self._data: socket.socket | None = None
@@ -244,11 +309,12 @@ class NatNetReceiver:
                 continue
             for sock in ready:
                 try:
-                    data = sock.recv(65536)
+                    data, sender = sock.recvfrom(65536)
                 except OSError:
                     continue
                 perf = time.perf_counter_ns()
-                self.process_packet(data, self.clock_ns(), perf)
+                channel = "data" if sock is self._data else "command"
+                self.process_packet(data, self.clock_ns(), perf, sender=sender, channel=channel)
 
     def _timers(self, now: float) -> None:
         cfg = self.config
@@ -281,6 +347,20 @@ class NatNetReceiver:
             except Exception:  # a broken status callback must not stop reception
                 _log.exception("status callback failed")
 
+    def _warn(self, text: str) -> None:
+        if self.on_warning is None:
+            _log.warning(text)
+            return
+        try:
+            self.on_warning(text)
+        except Exception:
+            _log.exception("warning callback failed")
+
+    @property
+    def clock(self) -> CaptureClock:
+        """The server-to-local clock offset estimate (read-only use)."""
+        return self._clock
+
     def _malformed(self, text: str) -> None:
         self.stats.malformed += 1
         self.stats.last_error = text
@@ -292,9 +372,53 @@ class NatNetReceiver:
         """Ask for model definitions again (rate-limited to one request per retry period)."""
         self._models_wanted = True
 
-    def process_packet(self, data: bytes, arrival_ns: int, arrival_perf_ns: int) -> None:
-        """Handle one received datagram (public so benchmarks and tests can inject packets)."""
+    def _reject(self, sender: tuple[str, int]) -> None:
+        stats = self.stats
+        stats.rejected_packets += 1
+        key = f"{sender[0]}:{sender[1]}"
+        senders = stats.rejected_senders
+        if key not in senders and len(senders) >= MAX_REJECTED_SENDERS:
+            key = "other"
+        senders[key] = senders.get(key, 0) + 1
+
+    def _frame_sender_ok(self, sender: tuple[str, int], channel: str) -> bool:
+        if self._allowed_hosts or self._allowed_pairs:
+            return sender[0] in self._allowed_hosts or sender in self._allowed_pairs
+        if channel == "data":
+            return sender[0] == self._server_ip
+        return sender == (self._server_ip, self.config.command_port)
+
+    def process_packet(
+        self,
+        data: bytes,
+        arrival_ns: int,
+        arrival_perf_ns: int,
+        *,
+        sender: tuple[str, int] | None = None,
+        channel: str = "command",
+    ) -> None:
+        """Handle one received datagram (public so benchmarks and tests can inject packets).
+
+        ``sender`` is the datagram's source ``(address, port)``; None (injected by a test or a
+        benchmark, not received) skips the sender check. ``channel``: ``"command"`` or
+        ``"data"``, the socket it came on.
+        """
         self.stats.packets += 1
+        if sender is not None:
+            command_peer = sender == (self._server_ip, self.config.command_port)
+            if len(data) >= 2 and data[0] | (data[1] << 8) == NAT_FRAMEOFDATA:
+                if not self._frame_sender_ok(sender, channel):
+                    self._reject(sender)
+                    return
+            elif channel == "data":
+                if sender[0] == self._server_ip or self._frame_sender_ok(sender, channel):
+                    self.stats.unexpected_on_data += 1
+                else:
+                    self._reject(sender)
+                return
+            elif not command_peer:
+                self._reject(sender)
+                return
         try:
             message_id, payload = split_packet(data)
         except NatNetError as exc:
@@ -312,11 +436,24 @@ class NatNetReceiver:
                 return
             self._last_server_packet = time.monotonic()
             self.stats.frames += 1
-            self.stats.system_latency_ns = self._clock.system_latency_ns(
-                frame.stamp_camera_mid_exposure, frame.stamp_transmit
-            )
-            capture = self._clock.capture_time_ns(
+            clock = self._clock
+            steps = clock.steps
+            capture = clock.capture_time_ns(
                 arrival_ns, frame.stamp_camera_mid_exposure, frame.stamp_transmit
+            )
+            if clock.steps != steps:
+                self.stats.clock_steps = clock.steps
+                self._warn(
+                    f"server clock offset stepped by {clock.last_step_ns / 1e9:+.6f} s "
+                    f"({clock.config.step_frames} consistent frames); stamps follow the new offset"
+                )
+            if capture is None:
+                self.stats.bad_timestamps += 1
+                if clock.last_rejection != "clock offset not yet established":
+                    self.stats.last_error = f"frame {frame.frame_number}: {clock.last_rejection}"
+                return
+            self.stats.system_latency_ns = clock.system_latency_ns(
+                frame.stamp_camera_mid_exposure, frame.stamp_transmit
             )
             names = self._names
             if frame.tracked_models_changed or any(b.id not in names for b in frame.rigid_bodies):
@@ -336,7 +473,8 @@ class NatNetReceiver:
                 return
             was = self._version
             self.server_info = info
-            self._clock.reset(info.clock_frequency_hz)
+            if was is None or info.clock_frequency_hz != self._clock.frequency_hz:
+                self._clock.reset(info.clock_frequency_hz)
             self._version = version
             self._last_server_packet = time.monotonic()
             self._models_wanted = True

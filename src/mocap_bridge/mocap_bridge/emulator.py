@@ -176,6 +176,9 @@ class NatNetServerEmulator:
         # the emulated server clock starts at an arbitrary value, unrelated to ours
         self._tick_base = 123_456_789_000
         self._t0_ns = time.perf_counter_ns()
+        #: Rate error of the emulated server clock, parts per million (a drifting clock).
+        self.clock_drift_ppm = 0.0
+        self._faults: list[tuple[int, int | None, int]] = []
 
     # -- feeding poses (thread-safe) -------------------------------------------------------
     def set_rigid_body(
@@ -298,7 +301,25 @@ class NatNetServerEmulator:
         )
 
     def _ticks(self, perf_ns: int) -> int:
-        return self._tick_base + (perf_ns - self._t0_ns) * self.clock_frequency_hz // 1_000_000_000
+        elapsed = (perf_ns - self._t0_ns) * (1.0 + self.clock_drift_ppm * 1e-6)
+        return self._tick_base + int(elapsed) * self.clock_frequency_hz // 1_000_000_000
+
+    def inject_timestamp_fault(
+        self, *, add_s: float = 0.0, transmit_ticks: int | None = None, frames: int = 1
+    ) -> None:
+        """Corrupt the server timestamps of the next ``frames`` frames (tests of the bridge).
+
+        ``add_s`` shifts all three high-resolution stamps (a server clock glitch);
+        ``transmit_ticks`` replaces the transmit stamp (e.g. ``2**62``). The true capture times
+        (:meth:`capture_time_ns`) are not affected.
+        """
+        add = int(add_s * self.clock_frequency_hz)
+        with self._lock:
+            self._faults.extend([(add, transmit_ticks, 0)] * int(frames))
+
+    def send_raw(self, packet: bytes) -> None:
+        """Send ``packet`` as the server would send a frame (multicast or to every client)."""
+        self._send_frame_packet(packet)
 
     def frame_packet(self, frame_number: int | None = None) -> bytes:
         """Build the ``NAT_FRAMEOFDATA`` packet for the current poses (also used by benchmarks)."""
@@ -310,6 +331,7 @@ class NatNetServerEmulator:
                 frame_number = self._frame_number
             bodies = list(self._bodies.values())
             changed, self._models_changed = self._models_changed, False
+            fault = self._faults.pop(0) if self._faults else None
             self._capture_log[frame_number] = wall - self.latency_ns
             while len(self._capture_log) > 20000:
                 self._capture_log.popitem(last=False)
@@ -326,6 +348,13 @@ class NatNetServerEmulator:
                 marker_pos.append(position_natnet_from_zup(b.markers, self.up_axis))
         transmit = self._ticks(perf)
         lat_ticks = self.latency_ns * self.clock_frequency_hz // 1_000_000_000
+        mid = transmit - lat_ticks
+        if fault is not None:
+            add, transmit_override, _ = fault
+            transmit += add
+            mid += add
+            if transmit_override is not None:
+                transmit = transmit_override
         frame = MocapFrame(
             version=self.version,
             frame_number=frame_number,
@@ -336,8 +365,8 @@ class NatNetServerEmulator:
             ),
             labeled_marker_params=np.full(len(marker_ids), 0x0C, dtype=np.int64),  # solved, model
             timestamp=(perf - self._t0_ns) / 1e9,
-            stamp_camera_mid_exposure=transmit - lat_ticks,
-            stamp_data_received=transmit - lat_ticks // 2,
+            stamp_camera_mid_exposure=max(0, mid),
+            stamp_data_received=max(0, mid + lat_ticks // 2),
             stamp_transmit=transmit,
             params=0x02 if changed else 0,
         )
@@ -428,7 +457,10 @@ class NatNetServerEmulator:
                     self._handle(data, addr)
 
     def _stream(self) -> None:
-        packet = self.frame_packet()
+        if self._send_frame_packet(self.frame_packet()):
+            self._frames_sent += 1
+
+    def _send_frame_packet(self, packet: bytes) -> bool:
         try:
             if self.multicast:
                 assert self._mcast is not None
@@ -444,8 +476,8 @@ class NatNetServerEmulator:
                 for addr in clients:
                     self._sock.sendto(packet, addr)
         except OSError:
-            return
-        self._frames_sent += 1
+            return False
+        return True
 
     def _handle(self, data: bytes, addr: tuple[str, int]) -> None:
         try:

@@ -36,6 +36,12 @@ dataclass per field is slower than one numpy view per fixed-size section. This m
 fixed-size records (rigid bodies, labeled markers) with one ``numpy.frombuffer`` each, checks
 every count against the bytes left before looping ("lengths that lie"), checks every 4.1 byte
 count, and raises only :class:`~mocap_bridge.errors.NatNetError`.
+
+Work per packet is linear in its size and bounded: the reader keeps offsets into the one
+payload buffer (no slice of the remainder is ever copied), every loop iteration consumes at
+least 4 bytes (a count) or 5 (an empty named set), so a payload of at most 65,535 bytes
+(``MAX_PAYLOAD``, the uint16 size field) runs at most about 16,000 iterations, and a name is
+searched for its NUL over at most ``MAX_NAME_BYTES``.
 """
 
 from __future__ import annotations
@@ -73,6 +79,12 @@ _I32 = struct.Struct("<i")
 _SUFFIX_30 = struct.Struct("<IIdQQQ")
 _PREC = struct.Struct("<II")
 _H16 = struct.Struct("<H")
+
+#: Longest name (marker set) read, NUL included: Motive's names are at most 256 bytes
+#: (``MAX_NAMELENGTH``, NatNetTypes.h); the NUL search never looks further.
+MAX_NAME_BYTES = 256
+_NO_MARKERS = np.zeros((0, 3))
+_NO_MARKERS.flags.writeable = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,14 +179,21 @@ class MocapFrame:
 
 
 class _Cursor:
-    """Bounds-checked reading position in a payload."""
+    """Bounds-checked reading position in a payload: offsets into one buffer, never a copy.
 
-    __slots__ = ("buf", "end", "pos")
+    ``raw`` is the payload as one ``bytes`` object (copied once per packet if it came as a
+    view) and ``buf`` a memoryview of it; every read is ``unpack_from`` / ``frombuffer`` at an
+    offset, and a string is found with ``bytes.find`` from its offset, so each byte of the
+    packet is looked at a bounded number of times (linear time in the packet size).
+    """
 
-    def __init__(self, buf: memoryview) -> None:
-        self.buf = buf
+    __slots__ = ("buf", "end", "pos", "raw")
+
+    def __init__(self, raw: bytes) -> None:
+        self.raw = raw
+        self.buf = memoryview(raw)
         self.pos = 0
-        self.end = len(buf)
+        self.end = len(raw)
 
     def need(self, n: int, what: str) -> int:
         start = self.pos
@@ -199,16 +218,15 @@ class _Cursor:
         return n
 
     def string(self, what: str) -> str:
-        buf = self.buf
-        end = self.end
         i = self.pos
-        # memoryview has no find(); search the bytes object of the remainder once
-        rest = bytes(buf[i:end])
-        j = rest.find(b"\0")
+        j = self.raw.find(b"\0", i, min(self.end, i + MAX_NAME_BYTES))
         if j < 0:
-            raise NatNetError(f"frame truncated: {what} string at offset {i} has no NUL")
-        self.pos = i + j + 1
-        return rest[:j].decode("utf-8", errors="replace")
+            raise NatNetError(
+                f"frame truncated: {what} string at offset {i} has no NUL within "
+                f"{MAX_NAME_BYTES} bytes"
+            )
+        self.pos = j + 1
+        return self.raw[i:j].decode("utf-8", errors="replace")
 
     def records(self, dtype: np.dtype, n: int, what: str) -> np.ndarray:
         start = self.need(n * dtype.itemsize, what)
@@ -249,6 +267,43 @@ def _skip_channels(cur: _Cursor, what: str) -> None:
         cur.need(4 * frames, what + " channel data")
 
 
+def _marker_sets(cur: _Cursor, n: int) -> list[tuple[str, np.ndarray]]:
+    """``n`` marker sets (name, markers); the loop of ``_Cursor.string``/``count`` inlined.
+
+    A set with no markers shares one read-only empty array, so the cost of a set is a NUL
+    search over its name, one ``unpack_from`` and one tuple (the 64 KB packet of 13,000 empty
+    sets is read in time proportional to its size, like a normal frame).
+    """
+    raw, end, pos = cur.raw, cur.end, cur.pos
+    find, unpack = raw.find, _I32.unpack_from
+    out = []
+    for _ in range(n):
+        j = find(b"\0", pos, min(end, pos + MAX_NAME_BYTES))
+        if j < 0:
+            raise NatNetError(
+                f"frame truncated: marker set name at offset {pos} has no NUL within "
+                f"{MAX_NAME_BYTES} bytes"
+            )
+        name = raw[pos:j].decode("utf-8", errors="replace")
+        pos = j + 5
+        if pos > end:
+            raise NatNetError(f"frame truncated: marker set {name!r} has no marker count")
+        (m,) = unpack(raw, j + 1)
+        if m == 0:
+            out.append((name, _NO_MARKERS))
+            continue
+        if m < 0 or 12 * m > end - pos:
+            raise NatNetError(
+                f"marker set marker count {m} does not fit the {end - pos} bytes left "
+                "(length field lies)"
+            )
+        pts = np.frombuffer(cur.buf, dtype=_VEC3_DTYPE, count=m, offset=pos).astype(float)
+        pos += 12 * m
+        out.append((name, pts))
+    cur.pos = pos
+    return out
+
+
 def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapFrame:
     """Decode the payload of a ``NAT_FRAMEOFDATA`` packet (without its 4-byte header).
 
@@ -269,18 +324,14 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
     """
     version = check_version(version)
     v41 = version >= (4, 1)
-    cur = _Cursor(memoryview(payload))
+    cur = _Cursor(payload if isinstance(payload, bytes) else bytes(payload))
     (frame_number,) = cur.unpack(_I32, "frame number")
 
     sec = _Section  # local alias
     # marker sets
     n = cur.count(5, "marker set")
     s = sec(cur, v41, "marker set")
-    marker_sets = []
-    for _ in range(n):
-        name = cur.string("marker set name")
-        m = cur.count(12, "marker set marker")
-        marker_sets.append((name, cur.records(_VEC3_DTYPE, m, "marker set markers").astype(float)))
+    marker_sets = _marker_sets(cur, n)
     s.close()
     # legacy other markers
     n = cur.count(12, "unlabeled marker")

@@ -65,9 +65,12 @@ def test_receiver_survives_garbage_and_keeps_good_frames(
     rx = NatNetReceiver(ReceiverConfig(), got.append)
     info = ServerInfo("Motive", (3, 1, 0, 0), (*version, 0, 0), 10_000_000, 1511, True)
     rx.process_packet(info.encode(), 0, 0)
+    for _ in range(rx.clock.config.step_frames):  # establishes the clock offset
+        rx.process_packet(GOOD[version], 0, 0)
+    before = len(got)
     rx.process_packet(struct.pack("<HH", 999, 0), 0, 0)  # wrong message id
     for p in packets:
         rx.process_packet(p, 0, 0)
     rx.process_packet(GOOD[version], 0, 0)
-    assert got and got[-1].frame.frame_number == 1
+    assert before >= 1 and len(got) > before and got[-1].frame.frame_number == 1
     assert rx.stats.malformed >= 1

@@ -1,12 +1,26 @@
-"""Capture stamps: mid-exposure on the local clock, not the arrival time."""
+"""Capture stamps: mid-exposure on the local clock, robust to single bad packets and steps."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from mocap_bridge.timing import CaptureClock, ns_from_ticks
+from mocap_bridge.timing import CaptureClock, ClockConfig, ns_from_ticks
 
 F = 10_000_000  # ticks/s, like Windows' QueryPerformanceCounter
+PERIOD_NS = 8_333_300  # 120 Hz (a whole number of ticks: exact comparisons)
+OFFSET = 5_000_000_000
+LAT_TICKS = 40_000  # 4 ms system latency
+TRANSIT = 100_000  # 0.1 ms smallest transit
+
+
+def _frame(k: int, transit: int = TRANSIT, clock_error_ns: int = 0) -> tuple[int, int, int, int]:
+    """(arrival_ns, mid_ticks, transmit_ticks, true_capture_ns) of frame k."""
+    mid_true = 1_000_000_000 + k * PERIOD_NS
+    mid_ticks = (mid_true + clock_error_ns) * F // 1_000_000_000
+    transmit = mid_ticks + LAT_TICKS
+    true_transmit_ns = mid_true + LAT_TICKS * 100
+    arrival = true_transmit_ns + OFFSET + transit
+    return arrival, mid_ticks, transmit, mid_true + OFFSET
 
 
 def test_ns_from_ticks_exact() -> None:
@@ -19,19 +33,99 @@ def test_stamp_is_mid_exposure_and_ignores_jitter() -> None:
     """Offset 5 s, system latency 4 ms, transit 0.1 ms + random jitter: stamps stay exact."""
     rng = np.random.default_rng(0)
     clock = CaptureClock(F)
-    offset = 5_000_000_000
-    latency_ticks = 40_000  # 4 ms
     for k in range(600):
-        mid_ns = 1_000_000_000 + k * 8_333_333
-        mid_ticks = mid_ns * F // 1_000_000_000
-        transmit = mid_ticks + latency_ticks
-        transit = 100_000 + (0 if k % 7 == 0 else int(rng.integers(0, 3_000_000)))
-        arrival = ns_from_ticks(transmit, F) + offset + transit
-        stamp = clock.capture_time_ns(arrival, mid_ticks, transmit)
-        if k >= 7:  # once the window holds a packet with the smallest transit
-            assert stamp == ns_from_ticks(mid_ticks, F) + offset + 100_000
+        jitter = 0 if k % 7 == 0 else int(rng.integers(0, 3_000_000))
+        arrival, mid, transmit, true = _frame(k, TRANSIT + jitter)
+        stamp = clock.capture_time_ns(arrival, mid, transmit)
+        if k < 9:  # the first 10 frames establish the offset: no stamp before
+            assert stamp is None
+            continue
+        assert stamp is not None
+        assert abs(stamp - (true + TRANSIT)) <= 3_000_000  # within the jitter at worst
+        if k >= 70:  # once the window's minimum is the smallest transit
+            assert stamp == true + TRANSIT
         assert stamp <= arrival - 4_000_000
-    assert clock.system_latency_ns(0, latency_ticks) == 4_000_000
+    assert clock.system_latency_ns(0, LAT_TICKS) == 4_000_000
+
+
+def _run(clock: CaptureClock, frames: range, fault: dict[int, tuple[int, int, int]] | None = None):
+    errors = {}
+    for k in frames:
+        arrival, mid, transmit, true = _frame(k)
+        if fault and k in fault:
+            mid, transmit = fault[k][0](mid), fault[k][1](transmit)
+        stamp = clock.capture_time_ns(arrival, mid, transmit)
+        errors[k] = None if stamp is None else stamp - true
+    return errors
+
+
+def test_one_packet_cannot_move_the_offset() -> None:
+    """A transmit stamp of 2^62 ticks, and a packet 1 s ahead: rejected, the offset unmoved."""
+    clock = CaptureClock(F)
+    _run(clock, range(100))
+    before = clock.offset_ns
+    huge = {100: (lambda m: m, lambda t: 2**62)}
+    ahead = {
+        101: (lambda m: m + F, lambda t: t + F),  # all stamps +1 s
+        102: (lambda m: m + F, lambda t: t),  # mid-exposure +1 s only: latency < 0
+    }
+    errors = _run(clock, range(100, 200), {**huge, **ahead})
+    assert errors[100] is None and errors[101] is None and errors[102] is None
+    assert clock.offset_ns == before
+    assert all(abs(e) <= TRANSIT for k, e in errors.items() if k > 102)
+    assert clock.rejected["latency"] == 2 and clock.rejected["early"] == 1
+    assert clock.steps == 0
+
+
+def test_a_packet_into_the_past_does_not_move_the_offset() -> None:
+    clock = CaptureClock(F)
+    _run(clock, range(100))
+    before = clock.offset_ns
+    errors = _run(clock, range(100, 200), {150: (lambda m: m - F, lambda t: t - F)})
+    # looks 1 s late: stamped with the estimate (1 s early; the per-body monotonic check of
+    # PoseFilter drops it), and the estimate does not move
+    assert errors[150] == -1_000_000_000 + TRANSIT
+    assert clock.offset_ns == before
+    assert all(abs(e) <= TRANSIT for k, e in errors.items() if k != 150)
+
+
+def test_step_needs_several_consistent_frames() -> None:
+    """Server clock jumps +1 s for good: 9 frames rejected, then the new offset, logged."""
+    clock = CaptureClock(F)
+    _run(clock, range(100))
+    step = {k: (lambda m: m + F, lambda t: t + F) for k in range(100, 300)}
+    errors = _run(clock, range(100, 300), step)
+    assert [errors[k] for k in range(100, 109)] == [None] * 9
+    assert clock.steps == 1 and clock.last_step_ns == -1_000_000_000
+    # all three stamps moved together: with the new offset the stamps are right again
+    assert all(errors[k] == TRANSIT for k in range(109, 300))
+
+
+def test_burst_of_delayed_packets_is_not_a_step() -> None:
+    """A 200 ms stall delivers 24 frames at once: they are late, not a clock step."""
+    clock = CaptureClock(F)
+    _run(clock, range(100))
+    stall_end = _frame(124)[0]
+    for k in range(100, 125):
+        _, mid, transmit, true = _frame(k)
+        stamp = clock.capture_time_ns(stall_end, mid, transmit)
+        assert stamp == true + TRANSIT
+    assert clock.steps == 0
+
+
+def test_slow_drift_is_followed() -> None:
+    """Server clock 500 ppm slow or fast: the stamps stay within 2 ms of the truth."""
+    for ppm in (-500, 500):
+        clock = CaptureClock(F)
+        worst = 0
+        for k in range(2000):  # 16.7 s
+            t = k * PERIOD_NS
+            arrival, mid, transmit, true = _frame(k, clock_error_ns=int(t * ppm * 1e-6))
+            stamp = clock.capture_time_ns(arrival, mid, transmit)
+            if stamp is not None:
+                worst = max(worst, abs(stamp - true))
+        assert worst < 2_000_000, (ppm, worst)
+        assert clock.steps == 0
 
 
 def test_reset_and_fallback() -> None:
@@ -39,5 +133,7 @@ def test_reset_and_fallback() -> None:
     assert clock.capture_time_ns(123, 1, 2) == 123  # no frequency: arrival time
     clock.reset(F)
     assert clock.offset_ns is None
+    cfg = ClockConfig(step_frames=1)
+    clock = CaptureClock(F, config=cfg)
     clock.capture_time_ns(10**9, 0, 10)
     assert clock.offset_ns == 10**9 - 1000
