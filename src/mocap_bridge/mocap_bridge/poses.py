@@ -49,8 +49,7 @@ class PoseLimits:
             a < b for a, b in zip(lo, hi, strict=True)
         ):
             raise ValueError(
-                f"tracking volume min {list(lo)} must be below max {list(hi)} on every axis, "
-                "finite"
+                f"tracking volume min {list(lo)} must be below max {list(hi)} on every axis, finite"
             )
         if not 0.0 < self.quat_norm_tolerance < 1.0:
             raise ValueError("quat_norm_tolerance must be in (0, 1)")
@@ -99,9 +98,7 @@ class PoseFilter:
         p = R @ np.asarray(p_m, dtype=float)
         v = R @ np.asarray(q_m[:3], dtype=float)
         lo, hi = self.limits.volume_min, self.limits.volume_max
-        if not (
-            lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]
-        ):
+        if not (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]):
             self.dropped["outside_volume"] += 1
             return None
         last = self._last_stamp.get(name)

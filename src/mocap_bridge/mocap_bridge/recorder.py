@@ -15,6 +15,14 @@ directory holds a complete, consistent bag:
   half-written; :func:`recover_bag` rolls back a transaction the kill interrupted mid-commit
   and rewrites the counts in ``metadata.yaml``.
 
+An I/O error in the writer thread (disk full, directory removed, ...) ends the recording, not
+the caller: the open transaction is rolled back, so the bag stays as of its last commit (it
+opens with ``rosbags``); :attr:`BagRecorder.error` says why, and every later :meth:`write` is
+dropped and counted in :attr:`BagRecorder.messages_dropped` instead of raising. A new
+``BagRecorder`` (new path) can be started at any time. Messages are also dropped (counted),
+never queued without bound, when more than ``max_queued`` wait for a disk slower than the
+stream.
+
 SQLite3 rather than MCAP because rosbags' MCAP writer puts the summary and footer at close, so
 a killed MCAP recording would not open.
 
@@ -119,6 +127,8 @@ class BagRecorder:
         added with :meth:`add_topic`; :meth:`write_pose` adds its topic itself.
     flush_period_s : float
         Commit period: the most a kill can lose.
+    max_queued : int
+        Messages waiting for the disk beyond this are dropped (counted), not queued.
     """
 
     def __init__(
@@ -127,6 +137,7 @@ class BagRecorder:
         topics: Mapping[str, str] | None = None,
         *,
         flush_period_s: float = 0.25,
+        max_queued: int = 100_000,
     ) -> None:
         self.path = Path(path)
         self.flush_period_s = float(flush_period_s)
@@ -137,8 +148,11 @@ class BagRecorder:
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
         self._opened = threading.Event()
+        self.max_queued = int(max_queued)
         self.messages_committed = 0
         self.messages_queued = 0
+        self.messages_dropped = 0
+        self._written = 0  # messages taken off the queue by the writer thread
         for name, msgtype in (topics or {}).items():
             self.add_topic(name, msgtype)
 
@@ -159,6 +173,21 @@ class BagRecorder:
             self._topics[name] = msgtype
         self._queue.put(("topic", name, msgtype))
 
+    def has_topic(self, name: str) -> bool:
+        """True if ``name`` was declared (cheap: for a per-message check)."""
+        return name in self._topics
+
+    @property
+    def error(self) -> str:
+        """Why recording stopped (``"OSError: [Errno 28] No space left on device"``), or ""."""
+        exc = self._error
+        return "" if exc is None else f"{type(exc).__name__}: {exc}"
+
+    @property
+    def failed(self) -> bool:
+        """True once the writer thread stopped on an error (nothing more is written)."""
+        return self._error is not None
+
     @property
     def topics(self) -> dict[str, str]:
         """Recorded topics and their types."""
@@ -177,8 +206,12 @@ class BagRecorder:
         if self._error is not None:
             raise NatNetError(f"cannot create bag {self.path}: {self._error}") from self._error
 
-    def write(self, topic: str, data: bytes | bytearray | memoryview, timestamp_ns: int) -> None:
-        """Queue one serialized (CDR) message; returns at once.
+    def write(self, topic: str, data: bytes | bytearray | memoryview, timestamp_ns: int) -> bool:
+        """Queue one serialized (CDR) message; returns at once, True if queued.
+
+        After a failure of the writer thread (:attr:`error`), or with ``max_queued`` messages
+        waiting, the message is dropped and counted (:attr:`messages_dropped`), and False
+        returned: a full disk never raises into the caller.
 
         Parameters
         ----------
@@ -189,14 +222,16 @@ class BagRecorder:
         timestamp_ns : int
             Bag time of the message (receive time, as ``ros2 bag record`` uses).
         """
-        if self._thread is None:
+        if self._thread is None and self._error is None:
             raise NatNetError("BagRecorder.write before open(): call open() first")
-        if self._error is not None:
-            raise NatNetError(f"bag {self.path} failed: {self._error}")
         if topic not in self._topics:
             raise NatNetError(f"topic {topic} was not declared: call add_topic(name, type) first")
+        if self._error is not None or self.messages_queued - self._written >= self.max_queued:
+            self.messages_dropped += 1
+            return False
         self.messages_queued += 1
         self._queue.put((topic, bytes(data), int(timestamp_ns)))
+        return True
 
     def write_pose(
         self,
@@ -207,7 +242,7 @@ class BagRecorder:
         *,
         frame_id: str = "mocap",
         timestamp_ns: int | None = None,
-    ) -> None:
+    ) -> bool:
         """Queue a ``geometry_msgs/msg/PoseStamped`` built from numbers (no rclpy needed).
 
         Parameters
@@ -245,16 +280,21 @@ class BagRecorder:
             ),
         )
         data = self.typestore.serialize_cdr(msg, POSE_TYPE)
-        self.write(topic, data, stamp_ns if timestamp_ns is None else timestamp_ns)
+        return self.write(topic, data, stamp_ns if timestamp_ns is None else timestamp_ns)
 
     def flush(self, timeout_s: float = 10.0) -> None:
-        """Block until every message queued so far is committed to disk."""
+        """Block until every message queued so far is committed to disk.
+
+        Raises NatNetError if the recording failed (before or during the flush).
+        """
         if self._thread is None:
             return
         done = threading.Event()
         self._queue.put(("flush", done))
         if not done.wait(timeout_s):
             raise NatNetError(f"bag {self.path}: flush did not finish within {timeout_s} s")
+        if self._error is not None:
+            raise NatNetError(f"bag {self.path}: recording failed: {self.error}")
 
     def close(self) -> None:
         """Write everything, finish the bag (metadata.yaml with final counts), stop the thread."""
@@ -321,6 +361,8 @@ class BagRecorder:
                 if item is _STOP:
                     break
                 if item is not None:
+                    if item[0] not in ("topic", "flush"):
+                        self._written += 1
                     if item[0] == "topic":
                         add(item[1], item[2])
                         dirty = True
@@ -345,7 +387,18 @@ class BagRecorder:
         except BaseException as exc:  # disk full, ...: keep what is committed
             self._error = exc
             with contextlib.suppress(Exception):
-                writer.abort()
+                writer.abort()  # rolls the open transaction back: the bag is as last committed
+            with contextlib.suppress(OSError):
+                (self.path / "metadata.yaml.tmp").unlink(missing_ok=True)
+            while True:  # release flush() callers; drop what was queued
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if item is not _STOP and item[0] == "flush":
+                    item[1].set()
+                elif item is not _STOP and item[0] != "topic":
+                    self.messages_dropped += 1
 
 
 def recover_bag(path: str | os.PathLike[str]) -> int:

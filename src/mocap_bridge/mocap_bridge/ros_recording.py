@@ -66,8 +66,12 @@ def record_topics(
     recorder: BagRecorder,
     topics: Mapping[str, str],
     qos: QoSProfile | int = 50,
+    **subscription_options: Any,
 ) -> list[Subscription]:
-    """Subscribe ``node`` to each topic (raw) and record every message at its receive time."""
+    """Subscribe ``node`` to each topic (raw) and record every message at its receive time.
+
+    ``subscription_options`` go to ``create_subscription`` (e.g. ``qos_overriding_options``).
+    """
     subs = []
     clock = node.get_clock()
     for name, msgtype in topics.items():
@@ -76,5 +80,9 @@ def record_topics(
         def callback(data: bytes, topic: str = name) -> None:
             recorder.write(topic, data, clock.now().nanoseconds)
 
-        subs.append(node.create_subscription(message_class(msgtype), name, callback, qos, raw=True))
+        subs.append(
+            node.create_subscription(
+                message_class(msgtype), name, callback, qos, raw=True, **subscription_options
+            )
+        )
     return subs
