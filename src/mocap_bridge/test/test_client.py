@@ -37,7 +37,7 @@ def _connected(
 
 
 def test_command_replies_only_from_the_server_command_port() -> None:
-    rx, got, em = _connected()
+    rx, _, _ = _connected()
     forged = NatNetServerEmulator("3.0", clock_frequency_hz=1)
     forged.set_rigid_body("evil", 1, (9, 9, 9), (0, 0, 0, 1))
     for sender in (HOSTILE, ELSEWHERE, MOTIVE_MCAST):
