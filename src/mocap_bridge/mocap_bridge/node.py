@@ -39,6 +39,7 @@ __all__ = ["PARAMS", "MocapBridgeNode", "main", "topic_name_for"]
 
 _INVALID = re.compile(r"[^A-Za-z0-9_]")
 _MAX_STAMP_NS = (2**31 - 1) * 1_000_000_000  # builtin_interfaces/Time.sec is int32
+_UP_AXIS = {"y_up": "y", "z_up": "z"}  # parameter value -> mocap_bridge.conventions name
 
 #: Every parameter of the node (``ros2 param describe`` shows these descriptions).
 PARAMS = (
@@ -57,7 +58,8 @@ PARAMS = (
     Param("allowed_senders", [], "senders whose frames are accepted ('a.b.c.d' any port, "
           "'a.b.c.d:port'); empty: the server_address only (command replies always only from "
           "server_address:command_port)", type="string_array", read_only=True),
-    Param("up_axis", "y", "Motive 'Up Axis' (y is Motive's default)", choices=("y", "z")),
+    Param("up_axis", "y_up", "Motive 'Up Axis': y_up (Motive's default) or z_up (not 'y': "
+          "YAML reads a bare y as true)", choices=("y_up", "z_up")),
     Param("rigid_bodies", [], "names of the rigid bodies to publish; empty: any, up to "
           "max_rigid_bodies", type="string_array"),
     Param("max_rigid_bodies", 32, "with rigid_bodies empty, at most this many bodies get a "
@@ -168,7 +170,7 @@ class MocapBridgeNode(Node):
             _record_topic_types(v["record_topics"])
         except (ValueError, NatNetError) as exc:
             raise NatNetError(f"mocap_bridge parameters: {exc}") from exc
-        self.poses = PoseFilter(limits, v["up_axis"])
+        self.poses = PoseFilter(limits, _UP_AXIS[v["up_axis"]])
         self.selection = BodySelection(v["rigid_bodies"], v["max_rigid_bodies"])
         self._over_limit_warned = False
 
@@ -274,7 +276,7 @@ class MocapBridgeNode(Node):
         if limits is not None:
             self.poses.limits = limits
         if "up_axis" in new:
-            self.poses.set_up_axis(new["up_axis"])
+            self.poses.set_up_axis(_UP_AXIS[new["up_axis"]])
         if "frame_id" in new:
             self._frame_id = new["frame_id"]
         if "rigid_bodies" in new:
