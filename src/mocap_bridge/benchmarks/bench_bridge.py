@@ -76,6 +76,8 @@ def main() -> int:
             parameter_overrides=[
                 Parameter("multicast", value=False),
                 Parameter("command_port", value=em.command_port),
+                # the emulator is paused while packets are injected: no reconnection meanwhile
+                Parameter("server_timeout_s", value=60.0),
             ]
         )
         ex = SingleThreadedExecutor()
@@ -85,14 +87,23 @@ def main() -> int:
             ex.spin_once(timeout_sec=0.05)
         em.pause()
         time.sleep(0.2)
+        # fresh packets: their capture stamps follow the streamed ones (stamps increase per
+        # body), each injected with the arrival time it would have had if streamed as built
+        # (injected faster than built, they would "arrive before they were sent")
+        fresh = [(em.frame_packet(), time.time_ns()) for _ in range(len(packets))]
         rx = node.receiver
         before = node.poses_published
         t = time.perf_counter()
-        for pkt in packets:
-            rx.process_packet(pkt, time.time_ns(), time.perf_counter_ns())
+        for pkt, arrival in fresh:
+            rx.process_packet(pkt, arrival, time.perf_counter_ns())
         dt = time.perf_counter() - t
         published_fps = len(packets) / dt
-        assert node.poses_published - before == BODIES * len(packets), "not every pose published"
+        assert node.poses_published - before == BODIES * len(packets), (
+            "not every pose published",
+            node.poses_published - before,
+            node.counters(),
+            rx.clock.last_rejection,
+        )
         print(
             f"parse + publish (DDS) : {published_fps:8.0f} frames/s "
             f"= {published_fps / 120:5.1f} x 120 Hz, {published_fps / 360:5.1f} x 360 Hz "

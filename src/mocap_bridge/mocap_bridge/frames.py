@@ -39,9 +39,12 @@ count, and raises only :class:`~mocap_bridge.errors.NatNetError`.
 
 Work per packet is linear in its size and bounded: the reader keeps offsets into the one
 payload buffer (no slice of the remainder is ever copied), every loop iteration consumes at
-least 4 bytes (a count) or 5 (an empty named set), so a payload of at most 65,535 bytes
-(``MAX_PAYLOAD``, the uint16 size field) runs at most about 16,000 iterations, and a name is
-searched for its NUL over at most ``MAX_NAME_BYTES``.
+least 4 bytes, a name is searched for its NUL over at most ``MAX_NAME_BYTES``, and the
+sections read item by item are refused beyond NatNet's own per-frame limits (``MAX_MARKERSETS``
+1000 marker sets, 100 skeletons, 32 force plates and devices of at most 32 channels, from the
+SDK's NatNetTypes.h): at most about 1,000 + 100 + 2,000 + 2 x 32 x 32 Python iterations per
+packet, whatever its counts say. The 64 KB packet of 13,000 empty marker sets is refused after
+reading its first count.
 """
 
 from __future__ import annotations
@@ -83,6 +86,17 @@ _H16 = struct.Struct("<H")
 #: Longest name (marker set) read, NUL included: Motive's names are at most 256 bytes
 #: (``MAX_NAMELENGTH``, NatNetTypes.h); the NUL search never looks further.
 MAX_NAME_BYTES = 256
+#: NatNet's per-frame limits (NatNetTypes.h of the SDK: ``sFrameOfMocapData`` holds fixed
+#: arrays of these sizes, so a server cannot send more). Counted sections read item by item
+#: in Python are refused beyond them: the work per packet is bounded whatever its counts say.
+MAX_MARKERSETS = 1000
+MAX_RIGIDBODIES = 1000
+MAX_SKELETONS = 100
+MAX_SKELRIGIDBODIES = 200
+MAX_FORCEPLATES = 32
+MAX_DEVICES = 32
+MAX_ANALOG_CHANNELS = 32
+MAX_ASSETS = 2000  # MAX_MODELS: every asset is a model
 _NO_MARKERS = np.zeros((0, 3))
 _NO_MARKERS.flags.writeable = False
 
@@ -208,8 +222,12 @@ class _Cursor:
     def unpack(self, st: struct.Struct, what: str) -> tuple[Any, ...]:
         return st.unpack_from(self.buf, self.need(st.size, what))
 
-    def count(self, item_min: int, what: str) -> int:
+    def count(self, item_min: int, what: str, limit: int | None = None) -> int:
         (n,) = _I32.unpack_from(self.buf, self.need(4, what + " count"))
+        if limit is not None and n > limit:
+            raise NatNetError(
+                f"{what} count {n} exceeds NatNet's limit of {limit} per frame (NatNetTypes.h)"
+            )
         if n < 0 or n * item_min > self.end - self.pos:
             raise NatNetError(
                 f"{what} count {n} does not fit the {self.end - self.pos} bytes left "
@@ -261,7 +279,7 @@ class _Section:
 
 def _skip_channels(cur: _Cursor, what: str) -> None:
     cur.need(4, what + " id")
-    channels = cur.count(4, what + " channel")
+    channels = cur.count(4, what + " channel", MAX_ANALOG_CHANNELS)
     for _ in range(channels):
         frames = cur.count(4, what + " channel frame")
         cur.need(4 * frames, what + " channel data")
@@ -278,7 +296,8 @@ def _marker_sets(cur: _Cursor, n: int) -> list[tuple[str, np.ndarray]]:
     find, unpack = raw.find, _I32.unpack_from
     out = []
     for _ in range(n):
-        j = find(b"\0", pos, min(end, pos + MAX_NAME_BYTES))
+        stop = pos + MAX_NAME_BYTES
+        j = find(b"\0", pos, stop if stop < end else end)
         if j < 0:
             raise NatNetError(
                 f"frame truncated: marker set name at offset {pos} has no NUL within "
@@ -329,7 +348,7 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
 
     sec = _Section  # local alias
     # marker sets
-    n = cur.count(5, "marker set")
+    n = cur.count(5, "marker set", MAX_MARKERSETS)
     s = sec(cur, v41, "marker set")
     marker_sets = _marker_sets(cur, n)
     s.close()
@@ -339,7 +358,7 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
     unlabeled = cur.records(_VEC3_DTYPE, n, "unlabeled markers").astype(float)
     s.close()
     # rigid bodies
-    n = cur.count(RIGID_BODY_DTYPE.itemsize, "rigid body")
+    n = cur.count(RIGID_BODY_DTYPE.itemsize, "rigid body", MAX_RIGIDBODIES)
     s = sec(cur, v41, "rigid body")
     rb = cur.records(RIGID_BODY_DTYPE, n, "rigid bodies")
     s.close()
@@ -355,17 +374,17 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
         )
     )
     # skeletons
-    skeletons = cur.count(8, "skeleton")
+    skeletons = cur.count(8, "skeleton", MAX_SKELETONS)
     s = sec(cur, v41, "skeleton")
     for _ in range(skeletons):
         cur.need(4, "skeleton id")
-        k = cur.count(RIGID_BODY_DTYPE.itemsize, "skeleton bone")
+        k = cur.count(RIGID_BODY_DTYPE.itemsize, "skeleton bone", MAX_SKELRIGIDBODIES)
         cur.need(k * RIGID_BODY_DTYPE.itemsize, "skeleton bones")
     s.close()
     # assets (4.1+)
     assets = 0
     if v41:
-        assets = cur.count(12, "asset")
+        assets = cur.count(12, "asset", MAX_ASSETS)
         s = sec(cur, True, "asset")
         for _ in range(assets):
             cur.need(4, "asset id")
@@ -380,12 +399,12 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
     lm = cur.records(LABELED_MARKER_DTYPE, n, "labeled markers")
     s.close()
     # force plates, devices
-    plates = cur.count(8, "force plate")
+    plates = cur.count(8, "force plate", MAX_FORCEPLATES)
     s = sec(cur, v41, "force plate")
     for _ in range(plates):
         _skip_channels(cur, "force plate")
     s.close()
-    devices = cur.count(8, "device")
+    devices = cur.count(8, "device", MAX_DEVICES)
     s = sec(cur, v41, "device")
     for _ in range(devices):
         _skip_channels(cur, "device")

@@ -10,8 +10,8 @@ exposed the frame, not the instant the packet happened to arrive.
 
 The estimate (integer nanoseconds throughout):
 
-1. **Start.** No stamp until ``step_frames`` (10) consecutive frames agree within
-   ``step_threshold`` (5 ms); ``E`` is then their minimum ``o``. One packet cannot set it.
+1. **Start.** The first ``step_frames`` (10) frames get no stamp; ``E`` is the second smallest
+   ``o`` among them, so one packet cannot set it (and a delayed one does not either).
 2. **Steady state.** A frame with ``o`` within ``step_threshold`` of ``E``, or later (``o > E``:
    the packet was delayed), is good. Frames within the threshold enter a sliding minimum over
    ``window`` (2 s): the offset plus the smallest transit seen (tens of microseconds on
@@ -22,12 +22,14 @@ The estimate (integer nanoseconds throughout):
    ``max_system_latency`` (0.25 s), or ``o < E - step_threshold`` (the packet "arrived before
    it was sent": its clock is ahead of the estimate, e.g. a transmit stamp of 2^62 ticks or
    +1 s).
-4. **Steps.** ``step_frames`` consecutive frames more than ``step_threshold`` off ``E`` in the
-   same direction and within ``step_threshold`` of each other are a clock step (Motive's clock
-   restarted without a new server info, or a real network change): ``E`` jumps to their minimum,
-   the window restarts from them and :attr:`CaptureClock.last_step_ns` records it (the receiver
-   logs it). A VM or network stall delays a burst of packets sent a frame period apart: their
-   ``o`` differ by that period, so a burst is not taken for a step.
+4. **Steps.** ``step_frames`` rejected "early" frames within the window (delayed frames may
+   come in between) that agree within ``step_threshold`` are a step of the server clock
+   forward; ``step_frames`` *consecutive* delayed frames (``o > E + step_threshold``) that agree
+   within ``step_threshold`` are a step back. ``E`` then jumps to their minimum, the window
+   restarts from them and :attr:`CaptureClock.last_step_ns` records it (the receiver logs it:
+   Motive's clock restarted without a new server info, or a liar sent ``step_frames``
+   consistent frames). A VM or network stall delays a burst of packets sent a frame period
+   apart: their ``o`` differ by that period, so a burst is not taken for a step.
 
 **The bound.** With an honest server, ``|stamp - true capture time|`` is the smallest transit
 delay in the window plus the clock drift over the window (< 1 ms on a LAN, tens of us on
@@ -42,6 +44,7 @@ than ``max_slope`` times their duration.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 __all__ = ["CaptureClock", "ClockConfig", "ns_from_ticks"]
@@ -100,8 +103,8 @@ class CaptureClock:
         self.frequency_hz = int(clock_frequency_hz)
         # (arrival_ns, offset_ns), offsets increasing: front is the window minimum
         self._window: deque[tuple[int, int]] = deque()
-        self._pending: deque[tuple[int, int]] = deque(maxlen=max(1, cfg.step_frames))
-        self._pending_sign = 0
+        self._late: deque[tuple[int, int]] = deque(maxlen=max(1, cfg.step_frames))
+        self._early: deque[tuple[int, int]] = deque()
         self._estimate: int | None = None
         self._estimate_at = 0
         #: Frames rejected, by reason ("latency", "early").
@@ -118,8 +121,8 @@ class CaptureClock:
         if clock_frequency_hz is not None:
             self.frequency_hz = int(clock_frequency_hz)
         self._window.clear()
-        self._pending.clear()
-        self._pending_sign = 0
+        self._late.clear()
+        self._early.clear()
         self._estimate = None
 
     @property
@@ -166,18 +169,24 @@ class CaptureClock:
         offset = arrival_ns - transmit_ns
         est = self._estimate
         thr = cfg.step_threshold_ns
-        if est is None:
-            self._push_pending(arrival_ns, offset, 0)
-            if self._consistent_pending():
-                self._accept_pending(arrival_ns, first=True)
-                return mid_ns + self._estimate  # type: ignore[operator]
-            self.last_rejection = "clock offset not yet established"
-            return None
+        if est is None:  # start: the second smallest offset of the first step_frames frames
+            self._late.append((arrival_ns, offset))
+            if len(self._late) < cfg.step_frames:
+                self.last_rejection = "clock offset not yet established"
+                return None
+            offsets = sorted(o for _, o in self._late)
+            self._set(arrival_ns, offsets[1] if len(offsets) > 1 else offsets[0], self._late)
+            return mid_ns + self._estimate  # type: ignore[operator]
         r = offset - est
-        if r < -thr:
-            self._push_pending(arrival_ns, offset, -1)
-            if self._consistent_pending():
-                self._accept_pending(arrival_ns)
+        if r < -thr:  # "arrived before it was sent": rejected; step_frames of them agreeing
+            early = self._early  # within the window are a step (not necessarily consecutive:
+            early.append((arrival_ns, offset))  # delayed frames may come in between)
+            self._late.clear()
+            while early and early[0][0] < arrival_ns - cfg.window_ns:
+                early.popleft()
+            recent = list(early)[-cfg.step_frames :]
+            if len(recent) == cfg.step_frames and _spread(recent) <= thr:
+                self._step(arrival_ns, min(o for _, o in recent), recent)
                 return mid_ns + self._estimate  # type: ignore[operator]
             self.rejected["early"] += 1
             self.last_rejection = (
@@ -185,13 +194,13 @@ class CaptureClock:
                 "estimate (its server timestamps are ahead)"
             )
             return None
-        if r > thr:  # delayed packet, or the server clock stepped back: stamp with E
-            self._push_pending(arrival_ns, offset, +1)
-            if self._consistent_pending():
-                self._accept_pending(arrival_ns)
+        if r > thr:  # delayed, or the server clock stepped back: stamped with the estimate;
+            late = self._late  # step_frames consecutive ones agreeing are a step
+            late.append((arrival_ns, offset))
+            if len(late) == cfg.step_frames and _spread(late) <= thr:
+                self._step(arrival_ns, min(o for _, o in late), list(late))
             return mid_ns + self._estimate  # type: ignore[operator]
-        self._pending.clear()
-        self._pending_sign = 0
+        self._late.clear()
         self._push_window(arrival_ns, offset)
         target = self._window[0][1]
         dt = max(0, arrival_ns - self._estimate_at)
@@ -210,28 +219,22 @@ class CaptureClock:
         while len(w) > 1 and w[0][0] < horizon:
             w.popleft()
 
-    def _push_pending(self, arrival_ns: int, offset: int, sign: int) -> None:
-        if sign != self._pending_sign:
-            self._pending.clear()
-            self._pending_sign = sign
-        self._pending.append((arrival_ns, offset))
+    def _step(self, arrival_ns: int, new: int, frames: list[tuple[int, int]]) -> None:
+        self.steps += 1
+        self.last_step_ns = new - (self._estimate or 0)
+        self._set(arrival_ns, new, frames)
 
-    def _consistent_pending(self) -> bool:
-        p = self._pending
-        if len(p) < (p.maxlen or 1):
-            return False
-        offsets = [o for _, o in p]
-        return max(offsets) - min(offsets) <= self.config.step_threshold_ns
-
-    def _accept_pending(self, arrival_ns: int, first: bool = False) -> None:
-        new = min(o for _, o in self._pending)
-        if not first:
-            self.steps += 1
-            self.last_step_ns = new - (self._estimate or 0)
+    def _set(self, arrival_ns: int, new: int, frames: Iterable[tuple[int, int]]) -> None:
         self._window.clear()
-        for a, o in self._pending:
-            self._push_window(a, o)
-        self._pending.clear()
-        self._pending_sign = 0
+        for a, o in frames:
+            if o >= new - self.config.step_threshold_ns:
+                self._push_window(a, o)
+        self._late.clear()
+        self._early.clear()
         self._estimate = new
         self._estimate_at = arrival_ns
+
+
+def _spread(frames: Iterable[tuple[int, int]]) -> int:
+    offsets = [o for _, o in frames]
+    return max(offsets) - min(offsets)

@@ -213,8 +213,11 @@ def test_bad_input_raises_natnet_error() -> None:
     lying_count = bytearray(good)
     # the rigid body section: count 2, byte count 76 (2 x 38)
     pos = good.index(struct.pack("<i", 2) + struct.pack("<i", 76))
-    lying_count[pos : pos + 4] = struct.pack("<i", 1_000_000)
+    lying_count[pos : pos + 4] = struct.pack("<i", 500)  # within NatNet's limit, too many
     with pytest.raises(NatNetError, match="length field lies"):
+        parse_frame_packet(bytes(lying_count), (4, 1))
+    lying_count[pos : pos + 4] = struct.pack("<i", 1_000_000)  # beyond MAX_RIGIDBODIES
+    with pytest.raises(NatNetError, match="exceeds NatNet's limit of 1000"):
         parse_frame_packet(bytes(lying_count), (4, 1))
     lying_size = bytearray(good)
     lying_size[pos + 4 : pos + 8] = struct.pack("<i", 70)

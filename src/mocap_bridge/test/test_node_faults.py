@@ -298,31 +298,46 @@ def test_absurd_poses_never_published_nor_recorded(
 def test_frames_keep_flowing_under_pathological_packets(
     rclpy_context: Any, free_udp_port: int, multicast_group: str
 ) -> None:
+    """Ten 64 KB packets per second from the server's address, alternately the 13,000 empty
+    marker sets (refused at their count: NatNet allows 1000) and the largest legal marker-set
+    section (1000 sets with 59-byte names, parsed): the share of streamed frames published
+    meanwhile stays at least half of what it is in the 3 s before, measured side by side in
+    the same run (the machine's load slows both alike; the old parser, 274 ms per packet, left
+    about a tenth)."""
     em = _emulator(free_udp_port, multicast_group, True)
     with em:
         rig = Rig(rclpy_context, em, {})
+        node = rig.node
         try:
             assert rig.spin_until(lambda: len(rig.poses["robot"]) >= 30)
             genuine = parse_frame_packet(em.frame_packet(), (4, 1))
             empty = np.zeros((0, 3))
-            bad = encode_frame(
-                dataclasses.replace(
-                    genuine, rigid_bodies=(), marker_sets=tuple(("", empty) for _ in range(13_000))
-                )
-            )
-            assert len(bad) > 64_000
-            before, sent = len(rig.poses["robot"]), em.frames_sent
-            received = rig.node.receiver.stats.frames
-            for _ in range(30):  # 10 per second for 3 s
-                em.send_raw(bad)
-                rig.spin(0.1)
-            during = len(rig.poses["robot"]) - before
-            frames = rig.node.receiver.stats.frames - received
+
+            def packet(names: list[str]) -> bytes:
+                sets = tuple((name, empty) for name in names)
+                return encode_frame(dataclasses.replace(genuine, rigid_bodies=(), marker_sets=sets))
+
+            refused, legal = packet([""] * 13_000), packet(["m" * 59] * 1000)
+            assert len(refused) > 64_000 and len(legal) > 64_000
+
+            def share(flood: bool) -> float:
+                published, sent = node.frames_published, em.frames_sent
+                for i in range(30):  # 3 s
+                    if flood:
+                        em.send_raw(refused if i % 2 else legal)
+                    rig.spin(0.1)
+                return (node.frames_published - published) / max(1, em.frames_sent - sent)
+
+            control = share(False)
+            malformed, frames = node.receiver.stats.malformed, node.receiver.stats.frames
+            flooded = share(True)
+            malformed = node.receiver.stats.malformed - malformed
         finally:
             rig.close()
-    assert frames >= 30  # the 64 KB packets were read (parsed, not refused)
-    assert during >= 0.5 * (em.frames_sent - sent), (during, em.frames_sent - sent)
-    assert rig.node.receiver.stats.malformed == 0
+    print(f"share of frames published: {control:.2f} before, {flooded:.2f} under the flood")
+    assert malformed == 15 and "exceeds NatNet's limit" in node.receiver.stats.errors[0]
+    assert node.receiver.stats.frames - frames >= 15  # the legal ones were parsed
+    assert flooded >= 0.5 * control, (flooded, control)
 
 
 # -- a full disk while recording -------------------------------------------------------------

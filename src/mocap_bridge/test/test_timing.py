@@ -133,7 +133,28 @@ def test_reset_and_fallback() -> None:
     assert clock.capture_time_ns(123, 1, 2) == 123  # no frequency: arrival time
     clock.reset(F)
     assert clock.offset_ns is None
-    cfg = ClockConfig(step_frames=1)
+    cfg = ClockConfig(step_frames=2)
     clock = CaptureClock(F, config=cfg)
-    clock.capture_time_ns(10**9, 0, 10)
-    assert clock.offset_ns == 10**9 - 1000
+    assert clock.capture_time_ns(10**9, 0, 10) is None  # one frame does not set the offset
+    assert clock.capture_time_ns(10**9 + 500, 0, 10) == 10**9 - 500  # the second smallest
+    assert clock.offset_ns == 10**9 - 500
+
+
+def test_a_liar_at_start_does_not_set_the_offset() -> None:
+    """The very first packet 1 s ahead (the smallest offset of the start): not taken."""
+    clock = CaptureClock(F)
+    errors = _run(clock, range(30), {0: (lambda m: m + F, lambda t: t + F)})
+    assert all(errors[k] is None for k in range(9))
+    assert all(errors[k] == TRANSIT for k in range(9, 30))
+
+
+def test_step_forward_with_delayed_frames_in_between() -> None:
+    """Under load: the clock steps +20 ms, every other frame is 30 ms late (in band after the
+    step): the early ones are still taken for a step, the late ones are stamped all along."""
+    clock = CaptureClock(F)
+    _run(clock, range(100))
+    step = 200_000  # ticks: +20 ms
+    for k in range(100, 160):
+        arrival, mid, transmit, _ = _frame(k, TRANSIT + (30_000_000 if k % 2 else 0))
+        clock.capture_time_ns(arrival, mid + step, transmit + step)
+    assert clock.steps == 1 and clock.last_step_ns == -20_000_000
