@@ -55,7 +55,7 @@ def _committed(bag: Path) -> tuple[int, int]:
     return topics.count("/mocap/robot/pose"), topics.count("/odom")
 
 
-def _run(rclpy_context: object, tmp_path: Path, sig: int) -> tuple[list, list, int]:
+def _run(rclpy_context: object, tmp_path: Path, sig: int) -> tuple[list, list, int, int, str]:
     bag = tmp_path / "trial"
     em = NatNetServerEmulator("4.1", 120.0, multicast=False, command_port=0)
     em.set_rigid_body("robot", 1, (0.0, 0.0, 0.1), (0, 0, 0, 1))
@@ -79,6 +79,7 @@ def _run(rclpy_context: object, tmp_path: Path, sig: int) -> tuple[list, list, i
                 ex.spin_once(timeout_sec=0.05)
             proc.send_signal(sig)
             proc.wait(timeout=20)
+            stderr = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -88,11 +89,11 @@ def _run(rclpy_context: object, tmp_path: Path, sig: int) -> tuple[list, list, i
     with Reader(bag) as reader:  # opens as left: no repair step
         msgs = [(c.topic, t, TS.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages()]
         count = reader.message_count
-    return msgs, [m for m in msgs if m[0] == "/odom"], count
+    return msgs, [m for m in msgs if m[0] == "/odom"], count, proc.returncode, stderr
 
 
 def test_sigkill_midway_leaves_a_bag_that_opens(rclpy_context: object, tmp_path: Path) -> None:
-    msgs, odom, _ = _run(rclpy_context, tmp_path, signal.SIGKILL)
+    msgs, odom, _, _, _ = _run(rclpy_context, tmp_path, signal.SIGKILL)
     poses = [m for topic, _, m in msgs if topic == "/mocap/robot/pose"]
     assert len(poses) >= 150
     stamps = [p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in poses]
@@ -102,7 +103,10 @@ def test_sigkill_midway_leaves_a_bag_that_opens(rclpy_context: object, tmp_path:
 
 
 def test_sigterm_finishes_the_bag(rclpy_context: object, tmp_path: Path) -> None:
-    msgs, odom, count = _run(rclpy_context, tmp_path, signal.SIGTERM)
+    msgs, odom, count, code, stderr = _run(rclpy_context, tmp_path, signal.SIGTERM)
+    assert code == 0, stderr  # a clean stop (articulated_common.ros_node.run, shutdown())
+    assert "Traceback" not in stderr and "context is invalid" not in stderr, stderr
+    assert "recording to" in stderr and "stopped" in stderr  # logged while logging works
     assert count == len(msgs)  # metadata written at close matches the database
     assert len([m for m in msgs if m[0] == "/mocap/robot/pose"]) >= 150
     assert odom
