@@ -10,26 +10,29 @@ exposed the frame, not the instant the packet happened to arrive.
 
 The estimate (integer nanoseconds throughout):
 
-1. **Start.** The first ``step_frames`` (10) frames get no stamp; ``E`` is the second smallest
-   ``o`` among them, so one packet cannot set it (and a delayed one does not either).
-2. **Steady state.** A frame with ``o`` within ``step_threshold`` of ``E``, or later (``o > E``:
-   the packet was delayed), is good. Frames within the threshold enter a sliding minimum over
-   ``window`` (2 s): the offset plus the smallest transit seen (tens of microseconds on
-   loopback or a LAN). ``E`` follows that minimum at a bounded slope, at most ``max_slope``
-   (1 ms per second, ten times the drift of PC clocks), so one packet moves it by at most
-   ``max_slope`` times the time since the previous frame (8 us at 120 Hz).
+1. **Start.** No stamp for the first ``step_frames`` (10) frames and the first quarter window
+   (0.5 s) after connecting; ``E`` is then the second smallest ``o`` seen, so one packet cannot
+   set it, and a backlog of delayed packets read at start-up does not either.
+2. **Steady state.** Every frame not rejected (within ``step_threshold`` (5 ms) of ``E``, or
+   later: the packet was delayed) enters a sliding minimum over ``window`` (2 s): the offset
+   plus the smallest transit seen (tens of microseconds on loopback or a LAN). ``E`` follows
+   that minimum at a bounded slope, at most ``max_slope`` (1 ms per second, ten times the
+   drift of PC clocks), so one packet moves it by at most ``max_slope`` times the time since
+   the previous frame (8 us at 120 Hz). A delayed frame is stamped with ``E``.
 3. **Rejected frames** (no stamp, counted): system latency ``transmit - mid`` negative or above
    ``max_system_latency`` (0.25 s), or ``o < E - step_threshold`` (the packet "arrived before
    it was sent": its clock is ahead of the estimate, e.g. a transmit stamp of 2^62 ticks or
    +1 s).
-4. **Steps.** ``step_frames`` rejected "early" frames within the window (delayed frames may
-   come in between) that agree within ``step_threshold`` are a step of the server clock
-   forward; ``step_frames`` *consecutive* delayed frames (``o > E + step_threshold``) that agree
-   within ``step_threshold`` are a step back. ``E`` then jumps to their minimum, the window
-   restarts from them and :attr:`CaptureClock.last_step_ns` records it (the receiver logs it:
-   Motive's clock restarted without a new server info, or a liar sent ``step_frames``
-   consistent frames). A VM or network stall delays a burst of packets sent a frame period
-   apart: their ``o`` differ by that period, so a burst is not taken for a step.
+4. **Steps.** Forward: ``step_frames`` (10) rejected "early" frames within the window whose
+   offsets agree within ``step_threshold`` (other frames may come in between; under load the
+   lowest ten of them agree, the delayed ones do not need to). Back: ``step_frames``
+   consecutive delayed frames agreeing within ``step_threshold``, or (under load, when delayed
+   frames do not agree) a whole window without a frame within ``step_threshold`` of ``E``.
+   ``E`` then jumps (to the agreeing frames' minimum, or to the window's minimum), and
+   :attr:`CaptureClock.last_step_ns` records it (the receiver logs it: Motive's clock
+   restarted without a new server info, or a sender forging the server's address and port
+   sent that many consistent frames). A VM or network stall delays a burst of packets sent a
+   frame period apart: they are late, not early, and the next prompt frame is in band.
 
 **The bound.** With an honest server, ``|stamp - true capture time|`` is the smallest transit
 delay in the window plus the clock drift over the window (< 1 ms on a LAN, tens of us on
@@ -37,8 +40,12 @@ loopback). A frame whose own stamps lie by ``s`` is rejected if ``s > step_thres
 otherwise stamped with an error of at most ``step_threshold`` (5 ms) if ``s >= 0``; a frame
 lying into the past (``s < 0``) looks delayed, and is dropped by the per-body monotonic stamp
 check of :class:`~mocap_bridge.poses.PoseFilter` unless ``|s|`` is below one frame period
-(8.3 ms at 120 Hz). Fewer than ``step_frames`` bad frames in a row never move ``E`` by more
-than ``max_slope`` times their duration.
+(8.3 ms at 120 Hz). Fewer than ``step_frames`` bad frames never move ``E`` by more than
+``max_slope`` times their duration. Exceptions, both needing the server's clock to really step
+(or a sender forging its address and port): after a step forward, the frames until it is
+accepted are rejected, not mis-stamped; after a step back by ``X``, the frames until it is
+accepted (``step_frames``, or one window under heavy jitter) are stamped ``X`` early, and
+those not after the previous stamp of their body are dropped.
 """
 
 from __future__ import annotations
@@ -68,6 +75,13 @@ class ClockConfig:
     step_frames: int = 10
     max_slope: float = 1e-3
     max_system_latency_ns: int = 250_000_000
+
+    @property
+    def start_ns(self) -> int:
+        """Arrival span the start collects over (a quarter of the window, 0.5 s): long enough
+        that a backlog read at start-up (packets queued while the process was busy) has
+        drained and prompt packets are among those seen."""
+        return self.window_ns // 4
 
 
 class CaptureClock:
@@ -103,7 +117,11 @@ class CaptureClock:
         self.frequency_hz = int(clock_frequency_hz)
         # (arrival_ns, offset_ns), offsets increasing: front is the window minimum
         self._window: deque[tuple[int, int]] = deque()
+        self._in_band_at = 0
         self._late: deque[tuple[int, int]] = deque(maxlen=max(1, cfg.step_frames))
+        self._start_n = 0
+        self._start_at = 0
+        self._start_two: list[int] = []
         self._early: deque[tuple[int, int]] = deque()
         self._estimate: int | None = None
         self._estimate_at = 0
@@ -121,8 +139,10 @@ class CaptureClock:
         if clock_frequency_hz is not None:
             self.frequency_hz = int(clock_frequency_hz)
         self._window.clear()
-        self._late.clear()
         self._early.clear()
+        self._late.clear()
+        self._start_n = 0
+        self._start_two = []
         self._estimate = None
 
     @property
@@ -169,24 +189,34 @@ class CaptureClock:
         offset = arrival_ns - transmit_ns
         est = self._estimate
         thr = cfg.step_threshold_ns
-        if est is None:  # start: the second smallest offset of the first step_frames frames
-            self._late.append((arrival_ns, offset))
-            if len(self._late) < cfg.step_frames:
+        if est is None:  # start: the second smallest offset over step_frames and start_ns
+            if self._start_n == 0:
+                self._start_at = arrival_ns
+            self._start_n += 1
+            self._start_two = sorted((*self._start_two, offset))[:2]
+            self._push_window(arrival_ns, offset)
+            if self._start_n < cfg.step_frames or arrival_ns - self._start_at < cfg.start_ns:
                 self.last_rejection = "clock offset not yet established"
                 return None
-            offsets = sorted(o for _, o in self._late)
-            self._set(arrival_ns, offsets[1] if len(offsets) > 1 else offsets[0], self._late)
-            return mid_ns + self._estimate  # type: ignore[operator]
+            two = self._start_two
+            new = two[1] if len(two) > 1 else two[0]
+            w = self._window
+            while w and w[0][1] < new - thr:  # the one liar the second smallest left out
+                w.popleft()
+            self._estimate = new
+            self._estimate_at = self._in_band_at = arrival_ns
+            self._start_n = 0
+            self._start_two = []
+            return mid_ns + new
         r = offset - est
-        if r < -thr:  # "arrived before it was sent": rejected; step_frames of them agreeing
-            early = self._early  # within the window are a step (not necessarily consecutive:
-            early.append((arrival_ns, offset))  # delayed frames may come in between)
-            self._late.clear()
+        if r < -thr:  # "arrived before it was sent": rejected; step_frames of these within
+            early = self._early  # the window that agree are a step forward (delayed frames
+            early.append((arrival_ns, offset))  # may come in between)
             while early and early[0][0] < arrival_ns - cfg.window_ns:
                 early.popleft()
-            recent = list(early)[-cfg.step_frames :]
-            if len(recent) == cfg.step_frames and _spread(recent) <= thr:
-                self._step(arrival_ns, min(o for _, o in recent), recent)
+            group = _agreeing(early, cfg.step_frames, thr)
+            if group is not None:
+                self._step(arrival_ns, min(o for _, o in group), group)
                 return mid_ns + self._estimate  # type: ignore[operator]
             self.rejected["early"] += 1
             self.last_rejection = (
@@ -194,15 +224,23 @@ class CaptureClock:
                 "estimate (its server timestamps are ahead)"
             )
             return None
-        if r > thr:  # delayed, or the server clock stepped back: stamped with the estimate;
-            late = self._late  # step_frames consecutive ones agreeing are a step
-            late.append((arrival_ns, offset))
-            if len(late) == cfg.step_frames and _spread(late) <= thr:
-                self._step(arrival_ns, min(o for _, o in late), list(late))
-            return mid_ns + self._estimate  # type: ignore[operator]
-        self._late.clear()
+        # in band, or delayed (r > thr): a sample of offset + transit for the minimum
         self._push_window(arrival_ns, offset)
         target = self._window[0][1]
+        if r <= thr:
+            self._in_band_at = arrival_ns
+            self._late.clear()
+        else:
+            late = self._late
+            late.append((arrival_ns, offset))
+            if len(late) == cfg.step_frames and _agreeing(late, cfg.step_frames, thr):
+                # step_frames consecutive delayed frames agreeing: the server clock went back
+                self._step(arrival_ns, min(o for _, o in late), list(late))
+                return mid_ns + self._estimate  # type: ignore[operator]
+            if target > est + thr and arrival_ns - self._in_band_at >= cfg.window_ns:
+                # a whole window without one frame near the estimate (the same, under load)
+                self._step(arrival_ns, target, list(self._window))
+                return mid_ns + self._estimate  # type: ignore[operator]
         dt = max(0, arrival_ns - self._estimate_at)
         limit = int(cfg.max_slope * dt)
         self._estimate = est + max(-limit, min(limit, target - est))
@@ -229,12 +267,18 @@ class CaptureClock:
         for a, o in frames:
             if o >= new - self.config.step_threshold_ns:
                 self._push_window(a, o)
-        self._late.clear()
         self._early.clear()
+        self._late.clear()
         self._estimate = new
-        self._estimate_at = arrival_ns
+        self._estimate_at = self._in_band_at = arrival_ns
 
 
-def _spread(frames: Iterable[tuple[int, int]]) -> int:
-    offsets = [o for _, o in frames]
-    return max(offsets) - min(offsets)
+def _agreeing(
+    frames: Iterable[tuple[int, int]], count: int, tolerance: int
+) -> list[tuple[int, int]] | None:
+    """The lowest ``count`` frames whose offsets lie within ``tolerance`` of each other."""
+    ordered = sorted(frames, key=lambda f: f[1])
+    for i in range(len(ordered) - count + 1):
+        if ordered[i + count - 1][1] - ordered[i][1] <= tolerance:
+            return sorted(ordered[i : i + count])  # back in arrival order
+    return None

@@ -9,6 +9,10 @@ import pytest
 from mocap_bridge.client import NatNetReceiver, ReceiverConfig, parse_senders
 from mocap_bridge.emulator import NatNetServerEmulator
 from mocap_bridge.errors import NatNetError
+from mocap_bridge.timing import ClockConfig
+
+#: No start-up wait: these tests feed frames as fast as they can (the start is test_timing's).
+FAST = ClockConfig(window_ns=0)
 
 SERVER_CMD = ("127.0.0.1", 1510)
 MOTIVE_MCAST = ("127.0.0.1", 50123)  # Motive's multicast source port is ephemeral
@@ -27,7 +31,7 @@ def _connected(
     em = NatNetServerEmulator("4.1")
     em.set_rigid_body("robot", 1, (1.0, 2.0, 0.5), (0, 0, 0, 1))
     got: list = []
-    rx = NatNetReceiver(config or ReceiverConfig(), got.append)
+    rx = NatNetReceiver(config or ReceiverConfig(clock=FAST), got.append)
     rx.process_packet(em.server_info().encode(), 0, 0, sender=SERVER_CMD)
     rx.process_packet(em.model_packet(), 0, 0, sender=SERVER_CMD)
     for _ in range(rx.clock.config.step_frames):
@@ -73,7 +77,7 @@ def test_frames_only_from_the_server() -> None:
 
 
 def test_allow_list() -> None:
-    cfg = ReceiverConfig(allowed_senders=("127.0.0.1:50123", "10.1.2.3"))
+    cfg = ReceiverConfig(allowed_senders=("127.0.0.1:50123", "10.1.2.3"), clock=FAST)
     rx, got, em = _connected(cfg)
     n = len(got)
     rx.process_packet(em.frame_packet(), _now(), 0, sender=ELSEWHERE, channel="data")

@@ -17,6 +17,7 @@ from mocap_bridge.emulator import NatNetServerEmulator
 from mocap_bridge.errors import NatNetError
 from mocap_bridge.frames import parse_frame, parse_frame_packet
 from mocap_bridge.protocol import ServerInfo
+from mocap_bridge.timing import ClockConfig
 
 VERSIONS = [(3, 0), (3, 1), (4, 0), (4, 1)]
 
@@ -62,7 +63,7 @@ def test_receiver_survives_garbage_and_keeps_good_frames(
     packets: list[bytes], version: tuple[int, int]
 ) -> None:
     got = []
-    rx = NatNetReceiver(ReceiverConfig(), got.append)
+    rx = NatNetReceiver(ReceiverConfig(clock=ClockConfig(window_ns=0)), got.append)
     info = ServerInfo("Motive", (3, 1, 0, 0), (*version, 0, 0), 10_000_000, 1511, True)
     rx.process_packet(info.encode(), 0, 0)
     for _ in range(rx.clock.config.step_frames):  # establishes the clock offset

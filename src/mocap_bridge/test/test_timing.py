@@ -8,6 +8,7 @@ from mocap_bridge.timing import CaptureClock, ClockConfig, ns_from_ticks
 
 F = 10_000_000  # ticks/s, like Windows' QueryPerformanceCounter
 PERIOD_NS = 8_333_300  # 120 Hz (a whole number of ticks: exact comparisons)
+START = 61  # frames until 0.5 s of arrivals: the first stamped frame
 OFFSET = 5_000_000_000
 LAT_TICKS = 40_000  # 4 ms system latency
 TRANSIT = 100_000  # 0.1 ms smallest transit
@@ -37,8 +38,8 @@ def test_stamp_is_mid_exposure_and_ignores_jitter() -> None:
         jitter = 0 if k % 7 == 0 else int(rng.integers(0, 3_000_000))
         arrival, mid, transmit, true = _frame(k, TRANSIT + jitter)
         stamp = clock.capture_time_ns(arrival, mid, transmit)
-        if k < 9:  # the first 10 frames establish the offset: no stamp before
-            assert stamp is None
+        if k < START - 1 or (k == START - 1 and stamp is None):  # the first 0.5 s of
+            assert stamp is None  # arrivals establish the offset: no stamp before
             continue
         assert stamp is not None
         assert abs(stamp - (true + TRANSIT)) <= 3_000_000  # within the jitter at worst
@@ -134,18 +135,29 @@ def test_reset_and_fallback() -> None:
     clock.reset(F)
     assert clock.offset_ns is None
     cfg = ClockConfig(step_frames=2)
-    clock = CaptureClock(F, config=cfg)
+    clock = CaptureClock(F, window_ns=0, config=cfg)
     assert clock.capture_time_ns(10**9, 0, 10) is None  # one frame does not set the offset
     assert clock.capture_time_ns(10**9 + 500, 0, 10) == 10**9 - 500  # the second smallest
     assert clock.offset_ns == 10**9 - 500
 
 
+def test_backlog_at_start_does_not_set_the_offset() -> None:
+    """The process was busy at start-up: the first 30 frames are read at once, 250 ms late."""
+    clock = CaptureClock(F)
+    burst = _frame(29)[0] + 250_000_000
+    for k in range(30):
+        _, mid, transmit, _ = _frame(k)
+        assert clock.capture_time_ns(burst + k * 1000, mid, transmit) is None
+    errors = _run(clock, range(30, 200))
+    assert all(e is None or e == TRANSIT for e in errors.values()) and clock.steps == 0
+
+
 def test_a_liar_at_start_does_not_set_the_offset() -> None:
     """The very first packet 1 s ahead (the smallest offset of the start): not taken."""
     clock = CaptureClock(F)
-    errors = _run(clock, range(30), {0: (lambda m: m + F, lambda t: t + F)})
-    assert all(errors[k] is None for k in range(9))
-    assert all(errors[k] == TRANSIT for k in range(9, 30))
+    errors = _run(clock, range(90), {0: (lambda m: m + F, lambda t: t + F)})
+    assert all(errors[k] is None for k in range(START))
+    assert all(errors[k] == TRANSIT for k in range(START, 90))
 
 
 def test_step_forward_with_delayed_frames_in_between() -> None:
@@ -158,3 +170,29 @@ def test_step_forward_with_delayed_frames_in_between() -> None:
         arrival, mid, transmit, _ = _frame(k, TRANSIT + (30_000_000 if k % 2 else 0))
         clock.capture_time_ns(arrival, mid + step, transmit + step)
     assert clock.steps == 1 and clock.last_step_ns == -20_000_000
+
+
+def test_step_back_is_followed() -> None:
+    """Server clock -0.5 s for good: the frames look 0.5 s late; ten of them agreeing are a
+    step back, after which the stamps are right again."""
+    clock = CaptureClock(F)
+    _run(clock, range(100))
+    back = {k: (lambda m: m - 5 * F // 10, lambda t: t - 5 * F // 10) for k in range(100, 200)}
+    errors = _run(clock, range(100, 200), back)
+    assert clock.steps == 1 and clock.last_step_ns == 500_000_000
+    assert all(errors[k] == -500_000_000 + TRANSIT for k in range(100, 109))  # dropped by
+    assert all(errors[k] == TRANSIT for k in range(109, 200))  # PoseFilter (not monotonic)
+
+
+def test_step_back_under_jitter_after_a_window() -> None:
+    """The same with 0-20 ms jitter (delayed frames do not agree): followed after one window."""
+    rng = np.random.default_rng(1)
+    clock = CaptureClock(F)
+    _run(clock, range(100))
+    worst_after = 0
+    for k in range(100, 500):
+        arrival, mid, transmit, true = _frame(k, TRANSIT + int(rng.integers(0, 20_000_000)))
+        stamp = clock.capture_time_ns(arrival, mid - 5 * F // 10, transmit - 5 * F // 10)
+        if k >= 100 + 2 * 120 + 1:  # one window (2 s) later
+            worst_after = max(worst_after, abs(stamp - true))
+    assert clock.steps == 1 and worst_after < 20_000_000
