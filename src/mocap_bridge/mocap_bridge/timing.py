@@ -16,9 +16,10 @@ The estimate (integer nanoseconds throughout):
 2. **Steady state.** Every frame not rejected (within ``step_threshold`` (5 ms) of ``E``, or
    later: the packet was delayed) enters a sliding minimum over ``window`` (2 s): the offset
    plus the smallest transit seen (tens of microseconds on loopback or a LAN). ``E`` follows
-   that minimum at a bounded slope, at most ``max_slope`` (1 ms per second, ten times the
-   drift of PC clocks), so one packet moves it by at most ``max_slope`` times the time since
-   the previous frame (8 us at 120 Hz). A delayed frame is stamped with ``E``.
+   that minimum at a bounded slope, at most ``max_slope`` (10 ms per second: a hundred times
+   the drift of PC clocks, and a start a few ms off on a loaded machine is corrected within a
+   second), so one packet moves it by at most ``max_slope`` times the time since the previous
+   frame (83 us at 120 Hz). A delayed frame is stamped with ``E``.
 3. **Rejected frames** (no stamp, counted): system latency ``transmit - mid`` negative or above
    ``max_system_latency`` (0.25 s), or ``o < E - step_threshold`` (the packet "arrived before
    it was sent": its clock is ahead of the estimate, e.g. a transmit stamp of 2^62 ticks or
@@ -73,7 +74,7 @@ class ClockConfig:
     window_ns: int = 2 * NS_PER_S
     step_threshold_ns: int = 5_000_000
     step_frames: int = 10
-    max_slope: float = 1e-3
+    max_slope: float = 1e-2
     max_system_latency_ns: int = 250_000_000
 
     @property

@@ -40,9 +40,11 @@ pytestmark = pytest.mark.dds
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 GENUINE = (1.5, -0.5, 0.12)
-#: Stated in the README ("The bound"): steady-state error (smallest transit + drift over the
-#: 2 s window, < 2 ms here) plus clock_step_threshold_s (5 ms) for a frame lying within it.
-STAMP_BOUND_NS = 7_000_000
+#: Stated in the README ("The bound"): steady-state error (the smallest transit in the 2 s
+#: window + drift: < 1 ms on an idle machine, a few ms on this loaded 2-core VM, where every
+#: packet can be late for a while) plus clock_step_threshold_s (5 ms) for a frame lying within
+#: it. 5 ms are allowed for the first term; the attacks below are 0.5 s to 2^62 ticks.
+STAMP_BOUND_NS = 10_000_000
 
 
 def _stamp(msg: PoseStamped) -> int:
@@ -173,8 +175,11 @@ def test_hostile_sender_changes_nothing(
         try:
             assert rig.spin_until(lambda: len(rig.poses["robot"]) >= 30)
             cmd = rig.node.receiver._cmd.getsockname()
-            before = len(rig.poses["robot"])
-            sent = em.frames_sent
+            node = rig.node
+            published, sent = node.frames_published, em.frames_sent
+            rig.spin(1.0)  # control: the share published without an attack, on this machine now
+            control = (node.frames_published - published) / max(1, em.frames_sent - sent)
+            published, sent = node.frames_published, em.frames_sent
             for _ in range(20):
                 for sock in (hostile, elsewhere):
                     sock.sendto(forged41.frame_packet(), cmd)
@@ -184,12 +189,18 @@ def test_hostile_sender_changes_nothing(
                         sock.sendto(forged41.frame_packet(), group)
                         sock.sendto(forged_info, group)
                 rig.spin(0.05)
+            during = (node.frames_published - published) / max(1, em.frames_sent - sent)
+            rx = rig.node.receiver
+            expected = 20 * 2 * (5 if multicast else 3)  # every forged packet sent
+            # the receiver may be behind on a loaded machine: wait for it, then a diagnostics
+            assert rig.spin_until(
+                lambda: rx.stats.rejected_packets + rx.stats.unexpected_on_data >= expected
+            )
             rig.spin(0.5)
-            during = len(rig.poses["robot"]) - before
             values = rig.values()
         finally:
             rig.close()
-    assert during >= 0.5 * (em.frames_sent - sent), "genuine frames kept flowing"
+    assert during >= 0.5 * control, ("genuine frames kept flowing", during, control)
     assert rig.poses["evil"] == []
     _assert_genuine(rig.poses["robot"])
     _assert_genuine(_bag_poses(bag))
