@@ -29,7 +29,8 @@ The estimate (integer nanoseconds throughout):
    lowest ten of them agree, the delayed ones do not need to). Back: ``step_frames``
    consecutive delayed frames agreeing within ``step_threshold``, or (under load, when delayed
    frames do not agree) a whole window without a frame within ``step_threshold`` of ``E``.
-   ``E`` then jumps (to the agreeing frames' minimum, or to the window's minimum), and
+   ``E`` then jumps (to the second smallest offset of the early frames in the window, to the
+   agreeing delayed frames' minimum, or to the window's minimum), and
    :attr:`CaptureClock.last_step_ns` records it (the receiver logs it: Motive's clock
    restarted without a new server info, or a sender forging the server's address and port
    sent that many consistent frames). A VM or network stall delays a burst of packets sent a
@@ -215,9 +216,11 @@ class CaptureClock:
             early.append((arrival_ns, offset))  # may come in between)
             while early and early[0][0] < arrival_ns - cfg.window_ns:
                 early.popleft()
-            group = _agreeing(early, cfg.step_frames, thr)
-            if group is not None:
-                self._step(arrival_ns, min(o for _, o in group), group)
+            if _agreeing(early, cfg.step_frames, thr) is not None:
+                # the new offset: the low envelope of all of them (a delayed group agrees too),
+                # the second smallest so that one liar among them does not set it
+                offsets = sorted(o for _, o in early)
+                self._step(arrival_ns, offsets[1], list(early))
                 return mid_ns + self._estimate  # type: ignore[operator]
             self.rejected["early"] += 1
             self.last_rejection = (
