@@ -80,8 +80,9 @@ PARAMS = (
     Param("clock_step_threshold_s", 0.005, "a frame this far ahead of the clock-offset estimate "
           "is rejected; a step this large needs clock_step_frames consistent frames",
           range=(0.0001, 1.0), read_only=True),
-    Param("clock_step_frames", 10, "consecutive consistent frames that establish the offset "
-          "or accept a clock step", range=(2, 1000), read_only=True),
+    Param("clock_step_frames", 10, "frames that establish the clock offset at start (over at "
+          "least a quarter of clock_window_s) and that must agree to accept a clock step",
+          range=(2, 1000), read_only=True),
     Param("max_system_latency_s", 0.25, "frames whose Motive latency (mid-exposure to "
           "transmit) is negative or above this are rejected", range=(0.001, 5.0),
           read_only=True),
