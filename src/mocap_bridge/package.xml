@@ -7,6 +7,7 @@
   <maintainer email="maintainers@example.com">Articulated robots stack maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <depend>articulated_common</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
@@ -18,6 +19,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>ros2param</test_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
 
