@@ -133,6 +133,7 @@ class ReceiverStats:
     rejected_senders: dict[str, int] = field(default_factory=dict)
     unexpected_on_data: int = 0
     bad_timestamps: int = 0
+    frames_at_start: int = 0
     clock_steps: int = 0
 
 
@@ -448,8 +449,10 @@ class NatNetReceiver:
                     f"({clock.config.step_frames} consistent frames); stamps follow the new offset"
                 )
             if capture is None:
-                self.stats.bad_timestamps += 1
-                if clock.last_rejection != "clock offset not yet established":
+                if clock.offset_ns is None:  # still establishing the offset
+                    self.stats.frames_at_start += 1
+                else:
+                    self.stats.bad_timestamps += 1
                     self.stats.last_error = f"frame {frame.frame_number}: {clock.last_rejection}"
                 return
             self.stats.system_latency_ns = clock.system_latency_ns(

@@ -432,6 +432,7 @@ class MocapBridgeNode(Node):
             "rejected_packets": stats.rejected_packets,
             "unexpected_on_data": stats.unexpected_on_data,
             "bad_timestamps": stats.bad_timestamps,
+            "frames_at_start": stats.frames_at_start,
             "clock_steps": stats.clock_steps,
             "callback_errors": stats.callback_errors,
             "dropped_untracked": self.dropped_untracked,
@@ -465,7 +466,8 @@ class MocapBridgeNode(Node):
         grew = [
             k
             for k, n in counters.items()
-            if n > self._previous.get(k, 0) and k not in ("dropped_untracked", "clock_steps")
+            if n > self._previous.get(k, 0)
+            and k not in ("dropped_untracked", "clock_steps", "frames_at_start")
         ]
         self._previous = counters
         connected, text = self._status
