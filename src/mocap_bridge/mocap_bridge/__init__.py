@@ -3,7 +3,8 @@
 Core modules (no rclpy): :mod:`~mocap_bridge.protocol` (framing, handshake),
 :mod:`~mocap_bridge.frames` (frames of data), :mod:`~mocap_bridge.models` (model
 definitions), :mod:`~mocap_bridge.conventions` (Y-up to Z-up), :mod:`~mocap_bridge.timing`
-(capture stamps), :mod:`~mocap_bridge.client` (reception), :mod:`~mocap_bridge.emulator`
+(capture stamps), :mod:`~mocap_bridge.poses` (pose checks, body selection),
+:mod:`~mocap_bridge.client` (reception, sender checks), :mod:`~mocap_bridge.emulator`
 (server emulator), :mod:`~mocap_bridge.recorder` (rosbag2 recording). ROS modules:
 :mod:`~mocap_bridge.node`, :mod:`~mocap_bridge.ros_recording`.
 """

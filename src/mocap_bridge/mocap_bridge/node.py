@@ -282,6 +282,8 @@ class MocapBridgeNode(Node):
             self._frame_id = new["frame_id"]
         if "rigid_bodies" in new:
             self.selection.reconfigure(new["rigid_bodies"])
+            for name in new["rigid_bodies"]:
+                self._publisher(name)  # the topic exists at once, not at the next frame
         return SetParametersResult(successful=True)
 
     def _param_value(self, name: str) -> Any:

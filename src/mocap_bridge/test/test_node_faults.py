@@ -499,6 +499,7 @@ def test_bodies_bounded_and_parameters(
             assert list(node.get_parameter("allowed_senders").value) == []
             ok = node.set_parameters([Parameter("rigid_bodies", value=["b5"])])[0]
             assert ok.successful
+            assert "b5" in node._pubs  # its topic exists at once
             n = len(rig.poses["b5"])
             assert rig.spin_until(lambda: len(rig.poses["b5"]) > n + 10)
             bad = node.set_parameters([Parameter("tracking_volume_max", value=[1.0, 1.0, -5.0])])[0]
