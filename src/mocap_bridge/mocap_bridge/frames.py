@@ -36,6 +36,15 @@ dataclass per field is slower than one numpy view per fixed-size section. This m
 fixed-size records (rigid bodies, labeled markers) with one ``numpy.frombuffer`` each, checks
 every count against the bytes left before looping ("lengths that lie"), checks every 4.1 byte
 count, and raises only :class:`~mocap_bridge.errors.NatNetError`.
+
+Work per packet is linear in its size and bounded: the reader keeps offsets into the one
+payload buffer (no slice of the remainder is ever copied), every loop iteration consumes at
+least 4 bytes, a name is searched for its NUL over at most ``MAX_NAME_BYTES``, and the
+sections read item by item are refused beyond NatNet's own per-frame limits (``MAX_MARKERSETS``
+1000 marker sets, 100 skeletons, 32 force plates and devices of at most 32 channels, from the
+SDK's NatNetTypes.h): at most about 1,000 + 100 + 2,000 + 2 x 32 x 32 Python iterations per
+packet, whatever its counts say. The 64 KB packet of 13,000 empty marker sets is refused after
+reading its first count.
 """
 
 from __future__ import annotations
@@ -73,6 +82,23 @@ _I32 = struct.Struct("<i")
 _SUFFIX_30 = struct.Struct("<IIdQQQ")
 _PREC = struct.Struct("<II")
 _H16 = struct.Struct("<H")
+
+#: Longest name (marker set) read, NUL included: Motive's names are at most 256 bytes
+#: (``MAX_NAMELENGTH``, NatNetTypes.h); the NUL search never looks further.
+MAX_NAME_BYTES = 256
+#: NatNet's per-frame limits (NatNetTypes.h of the SDK: ``sFrameOfMocapData`` holds fixed
+#: arrays of these sizes, so a server cannot send more). Counted sections read item by item
+#: in Python are refused beyond them: the work per packet is bounded whatever its counts say.
+MAX_MARKERSETS = 1000
+MAX_RIGIDBODIES = 1000
+MAX_SKELETONS = 100
+MAX_SKELRIGIDBODIES = 200
+MAX_FORCEPLATES = 32
+MAX_DEVICES = 32
+MAX_ANALOG_CHANNELS = 32
+MAX_ASSETS = 2000  # MAX_MODELS: every asset is a model
+_NO_MARKERS = np.zeros((0, 3))
+_NO_MARKERS.flags.writeable = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,14 +193,21 @@ class MocapFrame:
 
 
 class _Cursor:
-    """Bounds-checked reading position in a payload."""
+    """Bounds-checked reading position in a payload: offsets into one buffer, never a copy.
 
-    __slots__ = ("buf", "end", "pos")
+    ``raw`` is the payload as one ``bytes`` object (copied once per packet if it came as a
+    view) and ``buf`` a memoryview of it; every read is ``unpack_from`` / ``frombuffer`` at an
+    offset, and a string is found with ``bytes.find`` from its offset, so each byte of the
+    packet is looked at a bounded number of times (linear time in the packet size).
+    """
 
-    def __init__(self, buf: memoryview) -> None:
-        self.buf = buf
+    __slots__ = ("buf", "end", "pos", "raw")
+
+    def __init__(self, raw: bytes) -> None:
+        self.raw = raw
+        self.buf = memoryview(raw)
         self.pos = 0
-        self.end = len(buf)
+        self.end = len(raw)
 
     def need(self, n: int, what: str) -> int:
         start = self.pos
@@ -189,8 +222,12 @@ class _Cursor:
     def unpack(self, st: struct.Struct, what: str) -> tuple[Any, ...]:
         return st.unpack_from(self.buf, self.need(st.size, what))
 
-    def count(self, item_min: int, what: str) -> int:
+    def count(self, item_min: int, what: str, limit: int | None = None) -> int:
         (n,) = _I32.unpack_from(self.buf, self.need(4, what + " count"))
+        if limit is not None and n > limit:
+            raise NatNetError(
+                f"{what} count {n} exceeds NatNet's limit of {limit} per frame (NatNetTypes.h)"
+            )
         if n < 0 or n * item_min > self.end - self.pos:
             raise NatNetError(
                 f"{what} count {n} does not fit the {self.end - self.pos} bytes left "
@@ -199,16 +236,15 @@ class _Cursor:
         return n
 
     def string(self, what: str) -> str:
-        buf = self.buf
-        end = self.end
         i = self.pos
-        # memoryview has no find(); search the bytes object of the remainder once
-        rest = bytes(buf[i:end])
-        j = rest.find(b"\0")
+        j = self.raw.find(b"\0", i, min(self.end, i + MAX_NAME_BYTES))
         if j < 0:
-            raise NatNetError(f"frame truncated: {what} string at offset {i} has no NUL")
-        self.pos = i + j + 1
-        return rest[:j].decode("utf-8", errors="replace")
+            raise NatNetError(
+                f"frame truncated: {what} string at offset {i} has no NUL within "
+                f"{MAX_NAME_BYTES} bytes"
+            )
+        self.pos = j + 1
+        return self.raw[i:j].decode("utf-8", errors="replace")
 
     def records(self, dtype: np.dtype, n: int, what: str) -> np.ndarray:
         start = self.need(n * dtype.itemsize, what)
@@ -243,10 +279,48 @@ class _Section:
 
 def _skip_channels(cur: _Cursor, what: str) -> None:
     cur.need(4, what + " id")
-    channels = cur.count(4, what + " channel")
+    channels = cur.count(4, what + " channel", MAX_ANALOG_CHANNELS)
     for _ in range(channels):
         frames = cur.count(4, what + " channel frame")
         cur.need(4 * frames, what + " channel data")
+
+
+def _marker_sets(cur: _Cursor, n: int) -> list[tuple[str, np.ndarray]]:
+    """``n`` marker sets (name, markers); the loop of ``_Cursor.string``/``count`` inlined.
+
+    A set with no markers shares one read-only empty array, so the cost of a set is a NUL
+    search over its name, one ``unpack_from`` and one tuple (the 64 KB packet of 13,000 empty
+    sets is read in time proportional to its size, like a normal frame).
+    """
+    raw, end, pos = cur.raw, cur.end, cur.pos
+    find, unpack = raw.find, _I32.unpack_from
+    out = []
+    for _ in range(n):
+        stop = pos + MAX_NAME_BYTES
+        j = find(b"\0", pos, stop if stop < end else end)
+        if j < 0:
+            raise NatNetError(
+                f"frame truncated: marker set name at offset {pos} has no NUL within "
+                f"{MAX_NAME_BYTES} bytes"
+            )
+        name = raw[pos:j].decode("utf-8", errors="replace")
+        pos = j + 5
+        if pos > end:
+            raise NatNetError(f"frame truncated: marker set {name!r} has no marker count")
+        (m,) = unpack(raw, j + 1)
+        if m == 0:
+            out.append((name, _NO_MARKERS))
+            continue
+        if m < 0 or 12 * m > end - pos:
+            raise NatNetError(
+                f"marker set marker count {m} does not fit the {end - pos} bytes left "
+                "(length field lies)"
+            )
+        pts = np.frombuffer(cur.buf, dtype=_VEC3_DTYPE, count=m, offset=pos).astype(float)
+        pos += 12 * m
+        out.append((name, pts))
+    cur.pos = pos
+    return out
 
 
 def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapFrame:
@@ -269,18 +343,14 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
     """
     version = check_version(version)
     v41 = version >= (4, 1)
-    cur = _Cursor(memoryview(payload))
+    cur = _Cursor(payload if isinstance(payload, bytes) else bytes(payload))
     (frame_number,) = cur.unpack(_I32, "frame number")
 
     sec = _Section  # local alias
     # marker sets
-    n = cur.count(5, "marker set")
+    n = cur.count(5, "marker set", MAX_MARKERSETS)
     s = sec(cur, v41, "marker set")
-    marker_sets = []
-    for _ in range(n):
-        name = cur.string("marker set name")
-        m = cur.count(12, "marker set marker")
-        marker_sets.append((name, cur.records(_VEC3_DTYPE, m, "marker set markers").astype(float)))
+    marker_sets = _marker_sets(cur, n)
     s.close()
     # legacy other markers
     n = cur.count(12, "unlabeled marker")
@@ -288,7 +358,7 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
     unlabeled = cur.records(_VEC3_DTYPE, n, "unlabeled markers").astype(float)
     s.close()
     # rigid bodies
-    n = cur.count(RIGID_BODY_DTYPE.itemsize, "rigid body")
+    n = cur.count(RIGID_BODY_DTYPE.itemsize, "rigid body", MAX_RIGIDBODIES)
     s = sec(cur, v41, "rigid body")
     rb = cur.records(RIGID_BODY_DTYPE, n, "rigid bodies")
     s.close()
@@ -304,17 +374,17 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
         )
     )
     # skeletons
-    skeletons = cur.count(8, "skeleton")
+    skeletons = cur.count(8, "skeleton", MAX_SKELETONS)
     s = sec(cur, v41, "skeleton")
     for _ in range(skeletons):
         cur.need(4, "skeleton id")
-        k = cur.count(RIGID_BODY_DTYPE.itemsize, "skeleton bone")
+        k = cur.count(RIGID_BODY_DTYPE.itemsize, "skeleton bone", MAX_SKELRIGIDBODIES)
         cur.need(k * RIGID_BODY_DTYPE.itemsize, "skeleton bones")
     s.close()
     # assets (4.1+)
     assets = 0
     if v41:
-        assets = cur.count(12, "asset")
+        assets = cur.count(12, "asset", MAX_ASSETS)
         s = sec(cur, True, "asset")
         for _ in range(assets):
             cur.need(4, "asset id")
@@ -329,12 +399,12 @@ def parse_frame(payload: bytes | memoryview, version: tuple[int, int]) -> MocapF
     lm = cur.records(LABELED_MARKER_DTYPE, n, "labeled markers")
     s.close()
     # force plates, devices
-    plates = cur.count(8, "force plate")
+    plates = cur.count(8, "force plate", MAX_FORCEPLATES)
     s = sec(cur, v41, "force plate")
     for _ in range(plates):
         _skip_channels(cur, "force plate")
     s.close()
-    devices = cur.count(8, "device")
+    devices = cur.count(8, "device", MAX_DEVICES)
     s = sec(cur, v41, "device")
     for _ in range(devices):
         _skip_channels(cur, "device")
