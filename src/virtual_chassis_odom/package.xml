@@ -14,7 +14,9 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>articulated_common</exec_depend>
   <exec_depend>articulated_description</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>urdfdom_py</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -26,4 +26,14 @@ virtual_chassis_odom:
     sigma_translation_per_m: 0.10
     sigma_yaw_per_m: 0.35
     sigma_yaw_per_rad: 0.7
-    warn_period_s: 2.0  # rate limit of the warnings about rejected joint states
+    # While a joint is missing (held), the stds grow by these rates times the time degraded.
+    sigma_degraded_m_per_s: 0.1
+    sigma_degraded_rad_per_s: 0.2
+    # Bad input (README "Faults and bad input"): stamps further ahead of the node's clock are
+    # refused; a joint missing from /joint_states keeps its last value this long, then no
+    # odometry until it returns; positions beyond the URDF limits by the margin are refused.
+    max_clock_skew_s: 1.0
+    max_joint_age_s: 1.0
+    joint_limit_margin_rad: 0.1
+    diagnostics_period_s: 1.0  # /diagnostics status period (also sent on every change)
+    warn_period_s: 2.0  # rate limit of repeated warnings

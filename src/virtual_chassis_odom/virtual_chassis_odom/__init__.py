@@ -19,7 +19,7 @@ from virtual_chassis_odom.chassis import (
 from virtual_chassis_odom.config import load_config, params_from_config
 from virtual_chassis_odom.covariance import CovarianceModel
 from virtual_chassis_odom.errors import OdometryError
-from virtual_chassis_odom.joint_states import JointStateGate
+from virtual_chassis_odom.joint_input import JointInput, JointSample, SampleRejectedError
 from virtual_chassis_odom.kinematics import KinematicTree
 from virtual_chassis_odom.metrics import (
     MotionErrors,
@@ -57,7 +57,9 @@ __all__ = [
     "DEFAULT_TAU",
     "BagTrial",
     "CovarianceModel",
-    "JointStateGate",
+    "JointInput",
+    "JointSample",
+    "SampleRejectedError",
     "KinematicTree",
     "MotionErrors",
     "MotionModel",

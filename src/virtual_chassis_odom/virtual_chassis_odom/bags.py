@@ -3,22 +3,23 @@
 A trial bag holds ``sensor_msgs/JointState`` on ``/joint_states`` and the ground truth as
 ``geometry_msgs/PoseStamped`` (default ``/mocap/snake16/pose``); a bag recorded from a
 running node may also hold its ``nav_msgs/Odometry`` on ``/odom``. Header stamps are used
-(the time the data describes). Joint samples go through the same :class:`JointStateGate`
-as the node's; the truth is interpolated to the joint stamps (yaw unwrapped), and joint
-samples outside the truth's time span are dropped.
+(the time the data describes). Joint samples go through the same checks as the node's
+(:class:`~virtual_chassis_odom.joint_input.JointInput`, with the recording time as the
+clock); the truth is interpolated to the joint stamps (yaw unwrapped), and joint samples
+outside the truth's time span are dropped. Every dropped sample is counted by reason.
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from virtual_chassis_odom.errors import OdometryError
-from virtual_chassis_odom.joint_states import JointStateGate
+from virtual_chassis_odom.joint_input import JointInput, SampleRejectedError
 from virtual_chassis_odom.tuning import Trial
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "DEFAULT_POSE_TOPIC",
     "BagTrial",
     "gait_from_name",
+    "joint_input_from_config",
     "read_trial",
     "write_trial_bag",
     "yaw_from_quaternion",
@@ -68,15 +70,36 @@ def gait_from_name(name: str) -> str:
 
 @dataclass(frozen=True)
 class BagTrial:
-    """A trial read from a bag, with the odometry the bag recorded (if any) at its stamps."""
+    """A trial read from a bag, with the odometry the bag recorded (if any) at its stamps.
+
+    ``rejected``: joint states the input checks refused; ``dropped``: every joint state not
+    in the trial, by reason (the keys of :data:`~virtual_chassis_odom.joint_input.REASONS`
+    and ``outside_truth``, outside the ground truth's time span); ``held``: samples used
+    with held joints; ``read``: joint states in the bag.
+    """
 
     trial: Trial
     recorded_odom: np.ndarray | None
     rejected: int
+    dropped: dict[str, int] = field(default_factory=dict)
+    held: int = 0
+    read: int = 0
 
 
 def _stamp(header) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 300 else text[:297] + "..."
+
+
+_TYPES = {
+    "joint": "sensor_msgs/msg/JointState",
+    "pose": "geometry_msgs/msg/PoseStamped",
+    "odom": "nav_msgs/msg/Odometry",
+}
 
 
 def read_trial(
@@ -87,6 +110,7 @@ def read_trial(
     joint_topic: str = DEFAULT_JOINT_TOPIC,
     pose_topic: str = DEFAULT_POSE_TOPIC,
     odom_topic: str = DEFAULT_ODOM_TOPIC,
+    joint_input: JointInput | None = None,
 ) -> BagTrial:
     """Read one trial from a rosbag2 directory.
 
@@ -100,43 +124,76 @@ def read_trial(
         Gait label (default: :func:`gait_from_name` of the bag's name).
     joint_topic, pose_topic, odom_topic : str
         Topic names; ``odom_topic`` is optional in the bag.
+    joint_input : JointInput, optional
+        The checks joint states go through (the node's, with the robot's joint limits:
+        :func:`joint_input_from_config`); default: the node's defaults without limits. The
+        bag's recording time is the clock the stamps are checked against.
 
     Returns
     -------
     BagTrial
+
+    Raises
+    ------
+    OdometryError
+        ``cannot read BAG: <reason>`` for anything that makes the bag unusable: a missing
+        or corrupt file, unreadable metadata, a message that does not decode, a topic missing
+        or of the wrong type, NaN / infinite or missing ground truth.
     """
+    path = Path(path)
+    try:
+        return _read_trial(
+            path, joint_names, gait, joint_topic, pose_topic, odom_topic, joint_input
+        )
+    except OdometryError as exc:
+        raise OdometryError(f"cannot read {path}: {_one_line(exc)}") from exc
+    except Exception as exc:  # rosbags, sqlite3, yaml, zstd, CDR decoding: all mean "unusable"
+        raise OdometryError(f"cannot read {path}: {type(exc).__name__}: {_one_line(exc)}") from exc
+
+
+def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, joint_input):
     from rosbags.rosbag2 import Reader
 
-    path = Path(path)
     store = _typestore()
-    gate = JointStateGate(joint_names)
-    stamps, qs, rejected = [], [], 0
+    gate = JointInput(joint_names) if joint_input is None else joint_input
+    stamps, qs, held, read = [], [], 0, 0
     pose_t, pose_xyq = [], []
     odom = {}
-    try:
-        reader_cm = Reader(path)
-    except Exception as exc:  # rosbags raises its own ReaderError for a bad path or file
-        raise OdometryError(f"cannot open bag {path}: {exc}") from exc
-    with reader_cm as reader:
-        topics = {c.topic for c in reader.connections}
+    if not path.exists():
+        raise OdometryError("no such bag directory")
+    with Reader(path) as reader:
+        kinds = {joint_topic: "joint", pose_topic: "pose", odom_topic: "odom"}
+        topics = {c.topic: c.msgtype for c in reader.connections}
         for need in (joint_topic, pose_topic):
             if need not in topics:
                 raise OdometryError(
-                    f"bag {path} has no {need} topic (it has {sorted(topics)}); set the topic "
+                    f"no {need} topic (the bag has {sorted(topics)}); set the topic "
                     "name with --joint-topic / --pose-topic"
                 )
-        wanted = [c for c in reader.connections if c.topic in (joint_topic, pose_topic, odom_topic)]
-        for conn, _, raw in reader.messages(connections=wanted):
-            msg = store.deserialize_cdr(raw, conn.msgtype)
-            if conn.topic == joint_topic:
+        for topic, kind in kinds.items():
+            if topic in topics and topics[topic] != _TYPES[kind]:
+                raise OdometryError(f"{topic} is {topics[topic]}, not {_TYPES[kind]}")
+        wanted = [c for c in reader.connections if c.topic in kinds]
+        for conn, log_ns, raw in reader.messages(connections=wanted):
+            try:
+                msg = store.deserialize_cdr(raw, conn.msgtype)
+            except Exception as exc:
+                raise OdometryError(
+                    f"a {conn.topic} message recorded at {log_ns} ns does not decode "
+                    f"({type(exc).__name__}: {_one_line(exc)})"
+                ) from exc
+            kind = kinds[conn.topic]
+            if kind == "joint":
+                read += 1
                 stamp = _stamp(msg.header)
                 try:
-                    qs.append(gate.accept(list(msg.name), msg.position, stamp))
-                except OdometryError:
-                    rejected += 1
+                    sample = gate.accept(list(msg.name), msg.position, stamp, int(log_ns))
+                except SampleRejectedError:
                     continue
+                qs.append(sample.q)
+                held += bool(sample.held)
                 stamps.append(stamp)
-            elif conn.topic == pose_topic:
+            elif kind == "pose":
                 p, o = msg.pose.position, msg.pose.orientation
                 pose_t.append(_stamp(msg.header))
                 pose_xyq.append((p.x, p.y, o.x, o.y, o.z, o.w))
@@ -147,17 +204,32 @@ def read_trial(
                     p.y,
                     float(yaw_from_quaternion(o.x, o.y, o.z, o.w)),
                 )
-    if len(stamps) < 2 or len(pose_t) < 1:
-        raise OdometryError(f"bag {path}: needs >= 2 valid joint states and a true pose")
+    dropped = {k: v for k, v in gate.counts.items() if v}
+    rejected = sum(gate.counts.values())
+    if not pose_t:
+        raise OdometryError(f"no ground truth: {pose_topic} holds no message")
+    pv = np.asarray(pose_xyq, float)
+    bad = ~np.isfinite(pv).all(axis=1)
+    if bad.any():
+        raise OdometryError(
+            f"ground truth on {pose_topic} has {int(bad.sum())} NaN/infinite poses of {len(pv)}"
+        )
+    if len(stamps) < 2:
+        raise OdometryError(
+            f"needs >= 2 valid joint states, has {len(stamps)} of {read} "
+            f"(refused: {dropped or 'none'})"
+        )
     stamps_a = np.asarray(stamps, np.int64)
     q = np.asarray(qs)
     order = np.argsort(np.asarray(pose_t, np.int64), kind="stable")
     pt = np.asarray(pose_t, np.int64)[order]
-    pv = np.asarray(pose_xyq, float)[order]
+    pv = pv[order]
     yaw = np.unwrap(yaw_from_quaternion(pv[:, 2], pv[:, 3], pv[:, 4], pv[:, 5]))
     keep = stamps_a == pt[0] if len(pt) == 1 else (stamps_a >= pt[0]) & (stamps_a <= pt[-1])
     if keep.sum() < 2:
-        raise OdometryError(f"bag {path}: the joint states and the true poses do not overlap")
+        raise OdometryError("the joint states and the true poses do not overlap in time")
+    if not keep.all():
+        dropped["outside_truth"] = int((~keep).sum())
     stamps_a, q = stamps_a[keep], q[keep]
     rel_t = (stamps_a - pt[0]).astype(float)
     rel_pt = (pt - pt[0]).astype(float)
@@ -177,7 +249,20 @@ def read_trial(
             recorded = rec
     name = path.name
     trial = Trial(name, gait or gait_from_name(name), stamps_a, q, truth)
-    return BagTrial(trial, recorded, rejected)
+    return BagTrial(trial, recorded, rejected, dropped, held, read)
+
+
+def joint_input_from_config(config: dict[str, object], joint_names: Sequence[str]) -> JointInput:
+    """The node's input checks from a parameter dict (robot's joint limits, max ages)."""
+    from articulated_description.description import joint_limits
+
+    return JointInput(
+        joint_names,
+        joint_limits(str(config["robot"])),
+        max_clock_skew_s=float(config["max_clock_skew_s"]),
+        max_joint_age_s=float(config["max_joint_age_s"]),
+        limit_margin_rad=float(config["joint_limit_margin_rad"]),
+    )
 
 
 def write_trial_bag(

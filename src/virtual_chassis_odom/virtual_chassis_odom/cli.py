@@ -17,9 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from virtual_chassis_odom.bags import DEFAULT_JOINT_TOPIC, DEFAULT_ODOM_TOPIC, read_trial
+from virtual_chassis_odom.bags import (
+    DEFAULT_JOINT_TOPIC,
+    DEFAULT_ODOM_TOPIC,
+    joint_input_from_config,
+    read_trial,
+)
 from virtual_chassis_odom.config import load_config, params_from_config
 from virtual_chassis_odom.errors import OdometryError
+from virtual_chassis_odom.joint_input import REASONS
 from virtual_chassis_odom.model import MotionModel
 from virtual_chassis_odom.tuning import (
     DEFAULT_DELTAS,
@@ -73,10 +79,10 @@ def _setup(args):
         config["delta"] = args.delta
     params = params_from_config(config)
     pose_topic = args.pose_topic or str(config["pose_topic"])
-    return params, pose_topic
+    return params, pose_topic, config
 
 
-def _read(paths: Sequence[str], args, params, pose_topic: str):
+def _read(paths: Sequence[str], args, params, pose_topic: str, config):
     names = MotionModel.from_params(params).joint_names
     return [
         read_trial(
@@ -86,9 +92,27 @@ def _read(paths: Sequence[str], args, params, pose_topic: str):
             joint_topic=args.joint_topic,
             pose_topic=pose_topic,
             odom_topic=args.odom_topic,
+            joint_input=joint_input_from_config(config, names),  # a fresh one per bag
         )
         for p in paths
     ]
+
+
+def _dropped_lines(bag_trials) -> list[str]:
+    """One line per trial: joint states read, used, and every dropped one by reason."""
+    lines = []
+    for b in bag_trials:
+        used = len(b.trial.stamps_ns)
+        reasons = ", ".join(
+            f"{n} {REASONS.get(k, 'outside the ground truth time span')} ({k})"
+            for k, n in b.dropped.items()
+        )
+        held = f"; {b.held} with held joints (degraded)" if b.held else ""
+        lines.append(
+            f"{b.trial.name}: {b.read} joint states, {used} used, "
+            f"{b.read - used} dropped{': ' + reasons if reasons else ''}{held}"
+        )
+    return lines
 
 
 def _trial_table(results) -> str:
@@ -122,8 +146,8 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
     _common(parser)
     args = parser.parse_args(argv)
     try:
-        params, pose_topic = _setup(args)
-        bag_trials = _read(args.bags, args, params, pose_topic)
+        params, pose_topic, config = _setup(args)
+        bag_trials = _read(args.bags, args, params, pose_topic, config)
         trials = [b.trial for b in bag_trials]
         replay = evaluate_trials(trials, params, with_evo=not args.no_evo)
         deviations = {}
@@ -145,6 +169,7 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
         print(f"evaluate: {exc}", file=sys.stderr)
         return 2
     print(f"tau = {params.tau:g} m, delta = {params.delta:g}")
+    print("\n".join(_dropped_lines(bag_trials)))
     print(_trial_table(results))
     print()
     print(format_summary_table(summarise(results), "per gait"))
@@ -158,6 +183,7 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
         "summary": [s.as_dict() for s in summarise(results)],
         "recorded_vs_replay_max_abs": deviations,
         "rejected_joint_states": {b.trial.name: b.rejected for b in bag_trials},
+        "dropped_joint_states": {b.trial.name: b.dropped for b in bag_trials},
     }
     if args.json:
         args.json.write_text(json.dumps(_clean(out), indent=2))
@@ -179,13 +205,16 @@ def tune_main(argv: Sequence[str] | None = None) -> int:
     _common(parser)
     args = parser.parse_args(argv)
     try:
-        params, pose_topic = _setup(args)
-        train = [b.trial for b in _read(args.train, args, params, pose_topic)]
-        test = [b.trial for b in _read(args.test, args, params, pose_topic)]
+        params, pose_topic, config = _setup(args)
+        train_bags = _read(args.train, args, params, pose_topic, config)
+        test_bags = _read(args.test, args, params, pose_topic, config)
+        train = [b.trial for b in train_bags]
+        test = [b.trial for b in test_bags]
         result = tune(train, test, params, args.taus, args.deltas)
     except OdometryError as exc:
         print(f"tune: {exc}", file=sys.stderr)
         return 2
+    print("\n".join(_dropped_lines(train_bags + test_bags)))
     print(result.tables())
     if args.json:
         args.json.write_text(json.dumps(_clean(result.as_dict()), indent=2))

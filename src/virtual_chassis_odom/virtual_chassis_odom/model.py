@@ -725,6 +725,16 @@ class VirtualChassisOdometry:
             self.stamp_ns = int(stamp_ns)
         return self.pose.copy()
 
+    def restart(self) -> None:
+        """Forget everything: pose, stamp, shape tracking; the next sample is a first one."""
+        self._tracker = VirtualChassisTracker(degenerate_gap=self.params.degenerate_gap)
+        self._a = self._r = None
+        self._heading = None
+        self.stamp_ns = None
+        self.chassis_origin = np.zeros(3)
+        self.chassis_rotation = np.eye(3)
+        self.reset()
+
     def reset(self) -> None:
         """Put the pose back to (0, 0, 0); the shape tracking (chassis continuity) is kept."""
         self.pose = np.zeros(3)

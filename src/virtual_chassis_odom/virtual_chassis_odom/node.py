@@ -1,10 +1,12 @@
-"""ROS 2 node: ``/joint_states`` in, ``/odom`` (``nav_msgs/Odometry``) out.
+"""ROS 2 node: ``/joint_states`` in, ``/odom`` (``nav_msgs/Odometry``) out, ``/diagnostics``.
 
 Holds parameters, topics and the reset service; the maths is
-:class:`virtual_chassis_odom.model.VirtualChassisOdometry`. One odometry message is published
-per accepted joint state, stamped with the joint state's stamp. Samples with missing joints,
-NaN positions or a stamp earlier than the last one are ignored with a rate-limited warning
-and the pose is kept. ``~/reset`` (``std_srvs/Trigger``) puts the pose back to zero.
+:class:`virtual_chassis_odom.model.VirtualChassisOdometry`, the checks on the input are
+:class:`virtual_chassis_odom.joint_input.JointInput` (stamps against the node's clock, joint
+limits, missing joints held for at most ``max_joint_age_s``). One odometry message is
+published per accepted joint state, stamped with the joint state's stamp; a degraded one
+(held joints) carries a grown covariance and a WARN in ``/diagnostics``. ``~/reset``
+(``std_srvs/Trigger``) clears every state: pose, stamps, held joints, IMU samples.
 
 With ``imu_topic`` set, ``sensor_msgs/Imu`` orientations of the root link (REP 145) give the
 heading increments instead of eq. 15 (:mod:`virtual_chassis_odom.imu`); a joint state with
@@ -20,37 +22,51 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from virtual_chassis_odom.config import DEFAULTS, NODE_NAME, load_config, params_from_config
+from articulated_common.ros_node import QOS_OVERRIDES, declare, run, validate
+from articulated_description.description import joint_limits
+from virtual_chassis_odom.config import NODE_NAME, PARAMS, load_config, params_from_config
 from virtual_chassis_odom.covariance import CovarianceModel
 from virtual_chassis_odom.errors import OdometryError
 from virtual_chassis_odom.imu import ImuOrientationBuffer
-from virtual_chassis_odom.joint_states import JointStateGate
+from virtual_chassis_odom.joint_input import JointInput
 from virtual_chassis_odom.model import VirtualChassisOdometry
 
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["VirtualChassisOdomNode", "main"]
+__all__ = ["PARAMS", "QOS", "VirtualChassisOdomNode", "main"]
 
-_READ_ONLY = {
-    "robot",
-    "module_diameter",
-    "degenerate_gap",
-    "joint_states_topic",
-    "odom_topic",
-    "body_motion",
-    "imu_topic",
-    "imu_max_age_s",
+#: QoS of each topic (README "Node"); all can be changed with the standard overrides.
+QOS = {
+    # RELIABLE, as the driver publishes: the odometry sees every sample a recorder sees, so a
+    # bag's offline replay gives the same numbers. A RELIABLE subscription does not match a
+    # BEST_EFFORT publisher: if the driver changes, override this one with it.
+    "joint_states": QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+    # BEST_EFFORT matches both kinds of IMU publisher (drivers use sensor-data QoS); a lost
+    # sample is interpolated over or falls back to eq. 15.
+    "imu": QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT),
+    # RELIABLE: recorded for evaluation and read by planners; depth for bursts of input.
+    "odom": QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+    "diagnostics": QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
 }
-_POSITIVE = ("slip", "slip_yaw", "friction_ratio")
+_MODEL_PARAMS = ("tau", "delta", "slip", "slip_yaw", "friction_ratio")
+_INPUT_PARAMS = {
+    "max_clock_skew_s": "max_clock_skew_s",
+    "max_joint_age_s": "max_joint_age_s",
+    "joint_limit_margin_rad": "limit_margin_rad",
+}
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class VirtualChassisOdomNode(Node):
@@ -67,44 +83,71 @@ class VirtualChassisOdomNode(Node):
 
     def __init__(self, config: str = "snake16", **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        defaults = load_config(config)
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, ParameterDescriptor(read_only=name in _READ_ONLY))
-        values = {name: self.get_parameter(name).value for name in DEFAULTS}
         try:
-            self.odometry = VirtualChassisOdometry(params=params_from_config(values))
+            defaults = load_config(config)
         except OdometryError as exc:
             raise SystemExit(f"{NODE_NAME}: {exc}") from exc
-        self.gate = JointStateGate(self.odometry.joint_names)
-        self.odom_frame = str(values["odom_frame"])
-        self.chassis_frame = str(values["chassis_frame"])
-        self.warn_period_s = float(values["warn_period_s"])
-        self.covariance = CovarianceModel(
-            float(values["sigma_translation_per_m"]),
-            float(values["sigma_yaw_per_m"]),
-            float(values["sigma_yaw_per_rad"]),
+        specs = tuple(replace(p, default=defaults[p.name]) for p in PARAMS)
+        values = declare(self, specs)
+        self.specs = specs
+        try:
+            self.odometry = VirtualChassisOdometry(params=params_from_config(values))
+            self.input = JointInput(
+                self.odometry.joint_names,
+                joint_limits(self.odometry.params.robot),
+                max_clock_skew_s=values["max_clock_skew_s"],
+                max_joint_age_s=values["max_joint_age_s"],
+                limit_margin_rad=values["joint_limit_margin_rad"],
+            )
+        except OdometryError as exc:
+            raise SystemExit(f"{NODE_NAME}: {exc}") from exc
+        self.odom_frame = values["odom_frame"]
+        self.chassis_frame = values["chassis_frame"]
+        self.warn_period_s = values["warn_period_s"]
+        self.covariance = CovarianceModel(  # its fields are parameters of the same names
+            **{k: values[k] for k in CovarianceModel.__dataclass_fields__}
         )
-        self.rejected = 0
+        self.rejected = 0  #: joint states refused (by reason: ``self.input.counts``)
+        self.published = 0  #: odometry messages published
         self._out = Odometry()
         self._out.header.frame_id = self.odom_frame
         self._out.child_frame_id = self.chassis_frame
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.publisher = self.create_publisher(Odometry, str(values["odom_topic"]), 100)
+        self.publisher = self.create_publisher(
+            Odometry, values["odom_topic"], QOS["odom"], qos_overriding_options=QOS_OVERRIDES
+        )
+        self.diagnostics = self.create_publisher(
+            DiagnosticArray,
+            "/diagnostics",
+            QOS["diagnostics"],
+            qos_overriding_options=QOS_OVERRIDES,
+        )
         self.subscription = self.create_subscription(
-            JointState, str(values["joint_states_topic"]), self._on_joint_state, 100
+            JointState,
+            values["joint_states_topic"],
+            self._on_joint_state,
+            QOS["joint_states"],
+            qos_overriding_options=QOS_OVERRIDES,
         )
         self.reset_service = self.create_service(Trigger, "~/reset", self._on_reset)
         self.imu: ImuOrientationBuffer | None = None
         self.imu_fallbacks = 0  #: joint states without a fresh IMU orientation (eq. 15 used)
-        imu_topic = str(values["imu_topic"])
+        self._imu_max_age_s = values["imu_max_age_s"]
+        imu_topic = values["imu_topic"]
         self._root_link = self.odometry.model.tree.link_names[0]
         self._imu_frame_checked = False
         if imu_topic:
             try:
-                self.imu = ImuOrientationBuffer(float(values["imu_max_age_s"]))
+                self.imu = ImuOrientationBuffer(self._imu_max_age_s)
             except OdometryError as exc:
                 raise SystemExit(f"{NODE_NAME}: {exc}") from exc
-            self.imu_subscription = self.create_subscription(Imu, imu_topic, self._on_imu, 100)
+            self.imu_subscription = self.create_subscription(
+                Imu, imu_topic, self._on_imu, QOS["imu"], qos_overriding_options=QOS_OVERRIDES
+            )
+        self._status_key: tuple | None = None
+        self.diagnostics_timer = self.create_timer(
+            values["diagnostics_period_s"], self.publish_diagnostics
+        )
         p = self.odometry.params
         heading = f"heading from {imu_topic} ({self._root_link})" if imu_topic else "eq. 15 heading"
         self.get_logger().info(
@@ -114,44 +157,46 @@ class VirtualChassisOdomNode(Node):
         )
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        updates = {}
-        sigmas = {}
-        for param in params:
-            if param.name in ("tau", "delta"):
-                value = float(param.value)
-                if not math.isfinite(value) or (param.name == "tau" and value <= 0):
-                    return SetParametersResult(
-                        successful=False, reason=f"{param.name} must be finite (tau > 0 m)"
-                    )
-                updates[param.name] = value
-            elif param.name in _POSITIVE:
-                value = float(param.value)
-                if not (math.isfinite(value) and value > 0):
-                    return SetParametersResult(successful=False, reason=f"{param.name} must be > 0")
-                updates[param.name] = value
-            elif param.name.startswith("sigma_"):
-                if float(param.value) < 0:
-                    return SetParametersResult(successful=False, reason=f"{param.name} < 0")
-                sigmas[param.name] = float(param.value)
+        result = validate(self.specs, params)
+        if not result.successful:
+            return result
+        updates = {p.name: float(p.value) for p in params if p.name in _MODEL_PARAMS}
+        sigmas = {p.name: float(p.value) for p in params if p.name.startswith("sigma_")}
+        limits = {_INPUT_PARAMS[p.name]: p.value for p in params if p.name in _INPUT_PARAMS}
+        try:
+            if limits:
+                self.input.configure(**limits)
+        except OdometryError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         if sigmas:
             self.covariance = replace(self.covariance, **sigmas)
         if updates:
             self.odometry.params = replace(self.odometry.params, **updates)
+        for p in params:
+            if p.name == "warn_period_s":
+                self.warn_period_s = float(p.value)
         return SetParametersResult(successful=True)
 
     def _on_joint_state(self, msg: JointState) -> None:
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        last = self.odometry.stamp_ns
+        stamp_ns = _stamp_ns(msg.header.stamp)
+        odo = self.odometry
         try:
-            q = self.gate.accept(msg.name, msg.position, stamp_ns)
+            sample = self.input.accept(
+                msg.name, msg.position, stamp_ns, self.get_clock().now().nanoseconds
+            )
+            if sample.restarted:
+                self.get_logger().warning("the clock went back behind the joint states: restart")
+                self._restart()
+            last = odo.stamp_ns
             imu = self._imu_rotation(stamp_ns)
-            x, y, yaw = self.odometry.update(q, stamp_ns, imu_rotation=imu)
+            x, y, yaw = odo.update(sample.q, stamp_ns, imu_rotation=imu)
         except OdometryError as exc:
             self.rejected += 1
             self.get_logger().warning(
                 f"{exc} ({self.rejected} rejected so far)",
                 throttle_duration_sec=self.warn_period_s,
             )
+            self._diagnose_on_change()
             return
         out = self._out  # reused: publish() serialises it at once
         out.header.stamp = msg.header.stamp
@@ -160,20 +205,53 @@ class VirtualChassisOdomNode(Node):
         pose.position.y = float(y)
         pose.orientation.z = math.sin(0.5 * yaw)
         pose.orientation.w = math.cos(0.5 * yaw)
-        odo = self.odometry
-        out.pose.covariance = self.covariance.pose(odo.distance, odo.turned)
+        degraded = bool(sample.held)
+        out.pose.covariance = self.covariance.pose(odo.distance, odo.turned, self.input.degraded_s)
         dt = (stamp_ns - last) * 1e-9 if last is not None else 0.0
         if dt > 0:
             dx, dy, dth = (float(v) for v in odo.increment)
             out.twist.twist.linear.x = dx / dt
             out.twist.twist.linear.y = dy / dt
             out.twist.twist.angular.z = dth / dt
-            out.twist.covariance = self.covariance.twist(math.hypot(dx, dy) / dt, dth / dt)
+            out.twist.covariance = self.covariance.twist(
+                math.hypot(dx, dy) / dt, dth / dt, degraded
+            )
         else:
             out.twist.twist.linear.x = out.twist.twist.linear.y = 0.0
             out.twist.twist.angular.z = 0.0
-            out.twist.covariance = self.covariance.twist(0.0, 0.0)
+            out.twist.covariance = self.covariance.twist(0.0, 0.0, degraded)
         self.publisher.publish(out)
+        self.published += 1
+        if degraded:
+            self.get_logger().warning(
+                f"degraded: holding {sorted(sample.held)}",
+                throttle_duration_sec=self.warn_period_s,
+            )
+        self._diagnose_on_change()
+
+    def _diagnose_on_change(self) -> None:
+        key = self.input.state_key()
+        if key != self._status_key:
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        """Publish the input's status on ``/diagnostics`` (timer, and on every change)."""
+        self._status_key = self.input.state_key()
+        level, message, values = self.input.status(self.get_clock().now().nanoseconds)
+        status = DiagnosticStatus(
+            level=bytes([level]),
+            name=f"{self.get_name()}: odometry",
+            message=message,
+            hardware_id=self.odometry.params.robot,
+            values=[KeyValue(key=k, value=v) for k, v in values]
+            + [
+                KeyValue(key="published", value=str(self.published)),
+                KeyValue(key="imu_fallbacks", value=str(self.imu_fallbacks)),
+            ],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics.publish(array)
 
     def _imu_rotation(self, stamp_ns: int) -> np.ndarray | None:
         if self.imu is None:
@@ -198,8 +276,11 @@ class VirtualChassisOdomNode(Node):
                     f"the root link {self._root_link!r} (mount the IMU there, or republish)"
                 )
         o = msg.orientation
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp_ns = _stamp_ns(msg.header.stamp)
         try:
+            if self.input.ahead_of_clock(stamp_ns, self.get_clock().now().nanoseconds):
+                self.imu.refused += 1
+                raise OdometryError("IMU stamp more than max_clock_skew_s ahead of the clock")
             self.imu.add(stamp_ns, (o.x, o.y, o.z, o.w), float(msg.orientation_covariance[0]))
         except OdometryError as exc:
             self.get_logger().warning(
@@ -207,18 +288,43 @@ class VirtualChassisOdomNode(Node):
                 throttle_duration_sec=self.warn_period_s,
             )
 
+    def _restart(self) -> None:
+        self.odometry.restart()
+        if self.imu is not None:
+            self.imu = ImuOrientationBuffer(self._imu_max_age_s)
+
+    def reset_state(self) -> None:
+        """Clear every state: pose, stamps, chassis tracking, held joints, IMU samples."""
+        self.input.reset()
+        self._restart()
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.odometry.reset()
+        self.reset_state()
         response.success = True
-        response.message = "odometry pose reset to (0, 0, 0)"
+        response.message = "odometry reset: pose (0, 0, 0), stamps, held joints and IMU cleared"
         self.get_logger().info(response.message)
+        self.publish_diagnostics()
         return response
+
+
+_SUMMARY = """Odometry of an articulated robot from its joint angles (virtual-chassis motion model,
+Enner, Rollinson and Choset 2012): /joint_states in, nav_msgs/Odometry out. Bad input is
+refused or held (README "Faults and bad input"); the state of the input is on /diagnostics.
+--config ROBOT|FILE (before --ros-args) takes the defaults from config/ROBOT.yaml (snake16)."""
+_TOPICS = [
+    ("/joint_states (sub)", "sensor_msgs/msg/JointState", "joint angles, by name; RELIABLE"),
+    ("/odom (pub)", "nav_msgs/msg/Odometry", "one per accepted joint state; RELIABLE"),
+    ("/diagnostics (pub)", "diagnostic_msgs/msg/DiagnosticArray", "input status"),
+    ("imu_topic (sub)", "sensor_msgs/msg/Imu", "optional root-link IMU; BEST_EFFORT"),
+]
+_SERVICES = [("~/reset", "std_srvs/srv/Trigger", "clear pose, stamps and held joints")]
 
 
 def _config_arg(argv: Sequence[str]) -> tuple[str, list[str]]:
     """``--config FILE|ROBOT`` from the non-ROS arguments."""
     rest, config = [], "snake16"
-    it = iter(argv)
+    ros_at = list(argv).index("--ros-args") if "--ros-args" in argv else len(argv)
+    it = iter(argv[:ros_at])
     for arg in it:
         if arg == "--config":
             config = next(it, config)
@@ -226,25 +332,23 @@ def _config_arg(argv: Sequence[str]) -> tuple[str, list[str]]:
             config = arg.split("=", 1)[1]
         else:
             rest.append(arg)
-    return config, rest
+    return config, rest + list(argv[ros_at:])
 
 
-def main(args: Sequence[str] | None = None) -> None:
+def main(args: Sequence[str] | None = None) -> int:
     """``ros2 run virtual_chassis_odom virtual_chassis_odom_node [--config FILE|ROBOT]``."""
-    argv = list(sys.argv if args is None else args)
-    rclpy.init(args=argv)
-    config, _ = _config_arg(rclpy.utilities.remove_ros_args(argv)[1:])
-    node = None
-    try:
-        node = VirtualChassisOdomNode(config)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    argv = list(sys.argv[1:] if args is None else args)
+    config, rest = _config_arg(argv)
+    return run(
+        lambda: VirtualChassisOdomNode(config),
+        rest,
+        executable="virtual_chassis_odom_node",
+        summary=_SUMMARY,
+        params=PARAMS,
+        topics=_TOPICS,
+        services=_SERVICES,
+    )
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
