@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import sqlite3
+import struct
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -116,4 +119,162 @@ def test_tune_cli_and_module_entry_point(tmp_path) -> None:
 
 def test_cli_reports_bad_bags(tmp_path, capsys) -> None:
     assert main(["evaluate", str(tmp_path / "missing")]) == 2
-    assert "cannot open bag" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err == f"evaluate: cannot read {tmp_path / 'missing'}: no such bag directory\n"
+
+
+def _corrupt(bag: Path, kind: str) -> None:
+    """Spoil a written bag in one of the ways a disk, a copy or a crash does."""
+    db3 = next(bag.glob("*.db3"))
+    meta = bag / "metadata.yaml"
+    if kind == "missing_db3":
+        db3.unlink()
+    elif kind == "truncated_db3":
+        data = db3.read_bytes()
+        db3.write_bytes(data[: len(data) // 3])
+    elif kind == "corrupt_db3":  # the sqlite header and first pages overwritten
+        data = bytearray(db3.read_bytes())
+        data[:4096] = bytes(range(256)) * 16
+        db3.write_bytes(bytes(data))
+    elif kind == "garbage_metadata":
+        meta.write_bytes(b"\x00\xff{[: not: yaml: ][\n\t- - -\n")
+    elif kind == "wrong_metadata":  # valid YAML, not a rosbag2 description
+        meta.write_text("rosbag2_bagfile_information: 42\n")
+    elif kind == "missing_metadata":
+        meta.unlink()
+    elif kind == "corrupt_message":  # one joint state's CDR cut short
+        with sqlite3.connect(db3) as db:
+            db.execute("UPDATE messages SET data = x'000100' WHERE id = 7")
+    elif kind == "nan_truth":
+        with sqlite3.connect(db3) as db:
+            (topic_id,) = db.execute(
+                "SELECT id FROM topics WHERE name = '/mocap/snake16/pose'"
+            ).fetchone()
+            rows = db.execute(
+                "SELECT id, data FROM messages WHERE topic_id = ? ORDER BY id LIMIT 3", (topic_id,)
+            ).fetchall()
+            for row_id, data in rows:  # the pose ends the CDR: position x, y, z, orientation
+                data = bytearray(data)
+                data[-7 * 8 : -6 * 8] = struct.pack("<d", float("nan"))  # position.x
+                db.execute("UPDATE messages SET data = ? WHERE id = ?", (bytes(data), row_id))
+    else:
+        raise AssertionError(kind)
+
+
+CORRUPT_KINDS = (
+    "missing_db3",
+    "truncated_db3",
+    "corrupt_db3",
+    "garbage_metadata",
+    "wrong_metadata",
+    "missing_metadata",
+    "corrupt_message",
+    "nan_truth",
+)
+
+
+@pytest.mark.parametrize("kind", CORRUPT_KINDS)
+def test_evaluate_on_an_unreadable_bag_says_why_in_one_line(tmp_path, kind) -> None:
+    """Through the CLI as a user runs it: exit 2, one line on stderr, no traceback."""
+    bag = tmp_path / "sidewind_01"
+    _write(bag, sidewinding, 0.0, n=60)
+    _corrupt(bag, kind)
+    done = subprocess.run(
+        [sys.executable, "-m", "virtual_chassis_odom", "evaluate", str(bag), "--no-plots"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2, (done.stdout, done.stderr)
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"evaluate: cannot read {bag}: "), lines[0]
+    assert "Traceback" not in done.stderr + done.stdout
+    if kind == "nan_truth":
+        assert "NaN" in lines[0] and "ground truth" in lines[0]
+
+
+def test_tune_on_an_unreadable_bag_says_why_in_one_line(tmp_path) -> None:
+    good, bad = tmp_path / "sidewind_0", tmp_path / "sidewind_1"
+    _write(good, sidewinding, 0.0, n=60)
+    _write(bad, sidewinding, 1.0, n=60)
+    _corrupt(bad, "truncated_db3")
+    done = subprocess.run(
+        [sys.executable, "-m", "virtual_chassis_odom", "tune", "--train", str(good)]
+        + ["--test", str(bad), "--taus", "0.075", "--deltas", "-15", "--no-plots"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.splitlines() == [done.stderr.strip()]
+    assert done.stderr.startswith(f"tune: cannot read {bad}: ")
+
+
+def test_missing_ground_truth_is_an_error_not_a_metric(tmp_path, capsys) -> None:
+    bag = tmp_path / "sidewind_01"
+    t = np.linspace(0.0, 2 * np.pi, 50)
+    stamps = 1_000_000_000 + np.arange(50, dtype=np.int64) * 20_000_000
+    write_trial_bag(bag, stamps, NAMES, sidewinding(t))  # the pose topic, with no message
+    assert main(["evaluate", str(bag), "--no-plots"]) == 2
+    assert "no ground truth" in capsys.readouterr().err
+
+
+def test_dropped_samples_are_counted_on_stdout_with_the_reason(tmp_path, capsys) -> None:
+    """A future stamp mid-bag drops that one sample (not the 129 after it), and says so."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    n = 150
+    q, stamps, world = _write(tmp_path / "clean", sidewinding, 0.0, n=n)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = store.types
+    bag = tmp_path / "sidewind_02"
+
+    def joint_state(ns: int, row) -> bytes:
+        header = types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+            frame_id="",
+        )
+        msg = types["sensor_msgs/msg/JointState"](
+            header=header,
+            name=list(NAMES),
+            position=np.asarray(row, float),
+            velocity=np.zeros(0),
+            effort=np.zeros(0),
+        )
+        return store.serialize_cdr(msg, msg.__msgtype__)
+
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([tmp_path / "clean"]) as reader:
+        poses = [
+            (ts, bytes(raw))
+            for c, ts, raw in reader.messages()
+            if c.topic == "/mocap/snake16/pose"
+        ]
+    with Writer(bag, version=9) as writer:
+        js = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
+        ps = writer.add_connection(
+            "/mocap/snake16/pose", "geometry_msgs/msg/PoseStamped", typestore=store
+        )
+        for k in range(n):
+            ns = int(stamps[k])
+            writer.write(js, ns, joint_state(ns, q[k]))
+            if k == 20:  # stamped 10^6 s ahead of the recording clock
+                writer.write(js, ns + 1, joint_state(ns + 10**15, q[k]))
+            if k == 30:  # one joint at 1e300 rad
+                row = q[k].copy()
+                row[3] = 1e300
+                writer.write(js, ns + 1, joint_state(ns + 1, row))
+        for ts, raw in poses[5:]:  # the truth starts 5 samples late
+            writer.write(ps, ts, raw)
+    out = tmp_path / "e.json"
+    assert main(["evaluate", str(bag), "--no-plots", "--no-evo", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    line = next(x for x in text.splitlines() if x.startswith("sidewind_02:"))
+    assert line.startswith(f"sidewind_02: {n + 2} joint states, {n - 5} used, 7 dropped: ")
+    assert "1 stamp more than max_clock_skew_s ahead of the clock (future_stamp)" in line
+    assert "(out_of_limits)" in line and "5 outside the ground truth time span" in line
+    dropped = json.loads(out.read_text())["dropped_joint_states"]["sidewind_02"]
+    assert dropped == {"future_stamp": 1, "out_of_limits": 1, "outside_truth": 5}
