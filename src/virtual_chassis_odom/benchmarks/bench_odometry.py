@@ -85,8 +85,7 @@ def main() -> None:
                 msgs.append(msg)
 
             def node_path() -> None:
-                node.odometry = VirtualChassisOdometry(params=node.odometry.params)
-                node.gate.last_stamp_ns = None
+                node.reset_state()
                 for msg in msgs:
                     node._on_joint_state(msg)
 

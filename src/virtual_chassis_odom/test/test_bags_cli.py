@@ -249,9 +249,7 @@ def test_dropped_samples_are_counted_on_stdout_with_the_reason(tmp_path, capsys)
 
     with AnyReader([tmp_path / "clean"]) as reader:
         poses = [
-            (ts, bytes(raw))
-            for c, ts, raw in reader.messages()
-            if c.topic == "/mocap/snake16/pose"
+            (ts, bytes(raw)) for c, ts, raw in reader.messages() if c.topic == "/mocap/snake16/pose"
         ]
     with Writer(bag, version=9) as writer:
         js = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)

@@ -1,6 +1,7 @@
 """The node over real DDS (loopback, a domain of its own): joint states in, odometry out,
-values checked against the offline replay; rejected samples keep the pose; the reset
-service; and a bag recorded from the live run gives the same numbers as one written offline.
+values checked against the offline replay; rejected samples (NaN, 1e300 rad, a stamp 10^6 s
+ahead, time going back) keep the pose; the reset service; and a bag recorded from the live
+run gives the same numbers as one written offline (the bag reader refuses the same samples).
 """
 
 from __future__ import annotations
@@ -108,16 +109,19 @@ def test_node_over_dds(rclpy_context, tmp_path, spin_in_background) -> None:
             pose.pose.orientation.z = math.sin(truth[k, 2] / 2)
             pose.pose.orientation.w = math.cos(truth[k, 2] / 2)
             pose_pub.publish(pose)
-            if k == 40:  # rejected: NaN, a missing joint, time going backwards
+            if k == 40:  # rejected: NaN, 1e300 rad, 10^6 s ahead of the clock, time going back
                 send(np.full(16, np.nan), stamps[k] + 1)
-                send(q[k], stamps[k] + 2, names=order[:-1])
+                send(np.full(16, 1e300), stamps[k] + 2)
+                send(q[k], time.time_ns() + 10**15)
                 send(q[k] + 0.3, stamps[k] - 5)
-                bad += 3
+                bad += 4
             time.sleep(0.003)
         assert _wait(lambda: len(odoms) >= N), f"got {len(odoms)} of {N} odometry messages"
         time.sleep(0.3)
         assert len(odoms) == N  # one per accepted joint state; rejected ones published nothing
         assert node.rejected == bad
+        counts = {k: v for k, v in node.input.counts.items() if v}
+        assert counts == {"non_finite": 1, "out_of_limits": 1, "future_stamp": 1, "older_stamp": 1}
 
         expected = odometry_from_joint_trajectory(q)
         got = np.array(
