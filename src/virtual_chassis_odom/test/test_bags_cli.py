@@ -200,8 +200,10 @@ def test_tune_on_an_unreadable_bag_says_why_in_one_line(tmp_path) -> None:
     _write(bad, sidewinding, 1.0, n=60)
     _corrupt(bad, "truncated_db3")
     done = subprocess.run(
-        [sys.executable, "-m", "virtual_chassis_odom", "tune", "--train", str(good)]
-        + ["--test", str(bad), "--taus", "0.075", "--deltas", "-15", "--no-plots"],
+        [
+            *(sys.executable, "-m", "virtual_chassis_odom", "tune", "--train", str(good)),
+            *("--test", str(bad), "--taus", "0.075", "--deltas", "-15", "--no-plots"),
+        ],
         capture_output=True,
         text=True,
         timeout=120,
@@ -226,7 +228,7 @@ def test_dropped_samples_are_counted_on_stdout_with_the_reason(tmp_path, capsys)
     from rosbags.typesys import Stores, get_typestore
 
     n = 150
-    q, stamps, world = _write(tmp_path / "clean", sidewinding, 0.0, n=n)
+    q, stamps, _ = _write(tmp_path / "clean", sidewinding, 0.0, n=n)
     store = get_typestore(Stores.ROS2_JAZZY)
     types = store.types
     bag = tmp_path / "sidewind_02"
