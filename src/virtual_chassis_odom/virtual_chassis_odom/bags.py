@@ -161,7 +161,15 @@ def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, jo
     odom = {}
     if not path.exists():
         raise OdometryError("no such bag directory")
-    with Reader(path) as reader:
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:
+        raise OdometryError(
+            f"cannot open it (metadata.yaml and database files): {type(exc).__name__}: "
+            f"{_one_line(exc)}"
+        ) from exc
+    try:
         kinds = {joint_topic: "joint", pose_topic: "pose", odom_topic: "odom"}
         topics = {c.topic: c.msgtype for c in reader.connections}
         for need in (joint_topic, pose_topic):
@@ -204,6 +212,8 @@ def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, jo
                     p.y,
                     float(yaw_from_quaternion(o.x, o.y, o.z, o.w)),
                 )
+    finally:
+        reader.close()
     dropped = {k: v for k, v in gate.counts.items() if v}
     rejected = sum(gate.counts.values())
     if not pose_t:
