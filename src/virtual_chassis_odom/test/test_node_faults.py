@@ -249,3 +249,21 @@ def test_help_lists_the_parameters_without_dds(capsys) -> None:
     for name in ("max_clock_skew_s", "max_joint_age_s", "joint_limit_margin_rad", "imu_topic"):
         assert name in out
     assert "/diagnostics" in out and "~/reset" in out
+
+
+def test_the_quadruped_configuration_starts_and_checks_its_own_limits(rclpy_context) -> None:
+    """Data, not code: the quadruped's joints and URDF limits come from its description."""
+    from articulated_description.description import joint_limits
+
+    node = VirtualChassisOdomNode("quadruped", context=rclpy_context)
+    try:
+        limits = joint_limits("quadruped")
+        names = list(node.odometry.joint_names)
+        assert set(names) <= set(limits)
+        q = [0.5 * (limits[n].lower + limits[n].upper) for n in names]
+        assert node.input.accept(names, q, 1_000, None).q.shape == (len(names),)
+        low = [limits[n].lower - 0.2 for n in names]
+        with pytest.raises(Exception, match="joint limits"):
+            node.input.accept(names, low, 2_000, None)
+    finally:
+        node.destroy_node()
