@@ -267,3 +267,29 @@ def test_the_quadruped_configuration_starts_and_checks_its_own_limits(rclpy_cont
             node.input.accept(names, low, 2_000, None)
     finally:
         node.destroy_node()
+
+
+def test_stamps_are_judged_against_the_node_clock_with_use_sim_time(
+    rclpy_context, spin_in_background
+) -> None:
+    """With use_sim_time the clock is /clock: a stamp 5 s ahead of it is refused although it
+    lies decades before the wall clock, and one on it is accepted."""
+    from rosgraph_msgs.msg import Clock
+
+    h = Harness(
+        rclpy_context, spin_in_background, overrides=[Parameter("use_sim_time", value=True)]
+    )
+    try:
+        clock = h.tester.create_publisher(Clock, "/clock", 10)
+        sim = Clock()
+        sim.clock.sec = 100
+        assert _wait(lambda: clock.get_subscription_count() >= 1)
+        clock.publish(sim)
+        assert _wait(lambda: h.node.get_clock().now().nanoseconds == 100 * 1_000_000_000)
+        h.send(100 * 1_000_000_000)
+        h.send(105 * 1_000_000_000)  # 5 s ahead of the simulated clock
+        h.send(100 * 1_000_000_000 + PERIOD_NS)  # 25 ms ahead: within max_clock_skew_s
+        assert h.odom_count(2) == 2
+        assert h.node.input.counts["future_stamp"] == 1
+    finally:
+        h.close()
