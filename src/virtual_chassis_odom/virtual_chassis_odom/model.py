@@ -633,6 +633,7 @@ class VirtualChassisOdometry:
     The first update fixes the odometry frame: the first chassis frame, with z toward the
     root link's z (the robot is assumed to start upright, as the paper does). :meth:`reset`
     puts the pose back to zero but keeps tracking the shape, so the chassis stays continuous.
+    :meth:`restart` forgets everything (the node's ``~/reset``).
     """
 
     def __init__(
