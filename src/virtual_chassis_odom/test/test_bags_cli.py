@@ -104,6 +104,9 @@ def test_tune_cli_and_module_entry_point(tmp_path) -> None:
         "--deltas",
         "-15",
         "1",
+        "--variants",  # the friction fit is slow; the tuner's own tests search it
+        "paper",
+        "paper+slip",
         "--json",
         str(out_json),
         "--out-dir",
@@ -112,8 +115,10 @@ def test_tune_cli_and_module_entry_point(tmp_path) -> None:
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "Table 2" in done.stdout and "Table 4" in done.stdout
+    assert "paper+slip: trial 2/2" in done.stderr  # progress
     data = json.loads(out_json.read_text())
-    assert set(data["best"]) == {"sidewind", "all"}
+    assert set(data["paper"]["best"]) == {"sidewind", "all"}
+    assert set(data["params_files"]) == {"sidewind", "all"}
     assert (tmp_path / "tune_heatmap.png").stat().st_size > 1000
 
 

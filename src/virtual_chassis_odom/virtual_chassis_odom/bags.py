@@ -11,6 +11,7 @@ outside the truth's time span are dropped. Every dropped sample is counted by re
 
 from __future__ import annotations
 
+import contextlib
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from virtual_chassis_odom.joint_input import JointInput, SampleRejectedError
 from virtual_chassis_odom.tuning import Trial
 
 __all__ = [
+    "AUTO",
     "DEFAULT_JOINT_TOPIC",
     "DEFAULT_ODOM_TOPIC",
     "DEFAULT_POSE_TOPIC",
@@ -75,7 +77,8 @@ class BagTrial:
     ``rejected``: joint states the input checks refused; ``dropped``: every joint state not
     in the trial, by reason (the keys of :data:`~virtual_chassis_odom.joint_input.REASONS`
     and ``outside_truth``, outside the ground truth's time span); ``held``: samples used
-    with held joints; ``read``: joint states in the bag.
+    with held joints; ``read``: joint states in the bag; ``imu_topic``: the IMU topic read
+    (``""``: none).
     """
 
     trial: Trial
@@ -84,6 +87,7 @@ class BagTrial:
     dropped: dict[str, int] = field(default_factory=dict)
     held: int = 0
     read: int = 0
+    imu_topic: str = ""
 
 
 def _stamp(header) -> int:
@@ -99,7 +103,10 @@ _TYPES = {
     "joint": "sensor_msgs/msg/JointState",
     "pose": "geometry_msgs/msg/PoseStamped",
     "odom": "nav_msgs/msg/Odometry",
+    "imu": "sensor_msgs/msg/Imu",
 }
+#: ``read_trial(imu_topic=AUTO)``: the bag's one ``sensor_msgs/Imu`` topic, if it has one.
+AUTO = "auto"
 
 
 def read_trial(
@@ -111,6 +118,8 @@ def read_trial(
     pose_topic: str = DEFAULT_POSE_TOPIC,
     odom_topic: str = DEFAULT_ODOM_TOPIC,
     joint_input: JointInput | None = None,
+    imu_topic: str = "",
+    imu_max_age_s: float = 0.05,
 ) -> BagTrial:
     """Read one trial from a rosbag2 directory.
 
@@ -128,6 +137,14 @@ def read_trial(
         The checks joint states go through (the node's, with the robot's joint limits:
         :func:`joint_input_from_config`); default: the node's defaults without limits. The
         bag's recording time is the clock the stamps are checked against.
+    imu_topic : str
+        ``sensor_msgs/Imu`` topic whose orientations give ``trial.imu_rotations``; ``""``
+        none, :data:`AUTO` the bag's only Imu topic (none if it has zero or several). Matched
+        to the joint states as the node does (an
+        :class:`~virtual_chassis_odom.imu.ImuOrientationBuffer` fed in recording order,
+        ``imu_max_age_s``; IMU stamps ahead of the recording clock refused): a joint sample
+        with no IMU orientation near it gets a NaN rotation, and the replay uses eq. 15
+        around it, as the node does.
 
     Returns
     -------
@@ -143,7 +160,15 @@ def read_trial(
     path = Path(path)
     try:
         return _read_trial(
-            path, joint_names, gait, joint_topic, pose_topic, odom_topic, joint_input
+            path,
+            joint_names,
+            gait,
+            joint_topic,
+            pose_topic,
+            odom_topic,
+            joint_input,
+            imu_topic,
+            imu_max_age_s,
         )
     except OdometryError as exc:
         raise OdometryError(f"cannot read {path}: {_one_line(exc)}") from exc
@@ -151,8 +176,12 @@ def read_trial(
         raise OdometryError(f"cannot read {path}: {type(exc).__name__}: {_one_line(exc)}") from exc
 
 
-def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, joint_input):
+def _read_trial(
+    path, joint_names, gait, joint_topic, pose_topic, odom_topic, joint_input, imu_topic, imu_age
+):
     from rosbags.rosbag2 import Reader
+
+    from virtual_chassis_odom.imu import ImuOrientationBuffer
 
     store = _typestore()
     gate = JointInput(joint_names) if joint_input is None else joint_input
@@ -170,8 +199,18 @@ def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, jo
             f"{_one_line(exc)}"
         ) from exc
     try:
-        kinds = {joint_topic: "joint", pose_topic: "pose", odom_topic: "odom"}
         topics = {c.topic: c.msgtype for c in reader.connections}
+        if imu_topic == AUTO:
+            found = [t for t, m in topics.items() if m == _TYPES["imu"]]
+            imu_topic = found[0] if len(found) == 1 else ""
+        kinds = {joint_topic: "joint", pose_topic: "pose", odom_topic: "odom"}
+        imu_buffer = None
+        if imu_topic:
+            if imu_topic not in topics:
+                raise OdometryError(f"no {imu_topic} topic (the bag has {sorted(topics)})")
+            kinds[imu_topic] = "imu"
+            imu_buffer = ImuOrientationBuffer(imu_age)
+        imu_rows = []
         for need in (joint_topic, pose_topic):
             if need not in topics:
                 raise OdometryError(
@@ -201,6 +240,17 @@ def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, jo
                 qs.append(sample.q)
                 held += bool(sample.held)
                 stamps.append(stamp)
+                if imu_buffer is not None:
+                    rot = imu_buffer.rotation_for(stamp)
+                    imu_rows.append(np.full((3, 3), np.nan) if rot is None else rot)
+            elif kind == "imu":
+                o, stamp = msg.orientation, _stamp(msg.header)
+                if not gate.ahead_of_clock(stamp, int(log_ns)):
+                    # a bad sample is ignored, as the node ignores it (imu_buffer.refused)
+                    with contextlib.suppress(OdometryError):
+                        imu_buffer.add(
+                            stamp, (o.x, o.y, o.z, o.w), float(msg.orientation_covariance[0])
+                        )
             elif kind == "pose":
                 p, o = msg.pose.position, msg.pose.orientation
                 pose_t.append(_stamp(msg.header))
@@ -241,6 +291,7 @@ def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, jo
     if not keep.all():
         dropped["outside_truth"] = int((~keep).sum())
     stamps_a, q = stamps_a[keep], q[keep]
+    imu_rot = np.asarray(imu_rows, float)[keep] if imu_buffer is not None else None
     rel_t = (stamps_a - pt[0]).astype(float)
     rel_pt = (pt - pt[0]).astype(float)
     truth = np.column_stack(
@@ -258,8 +309,8 @@ def _read_trial(path, joint_names, gait, joint_topic, pose_topic, odom_topic, jo
             rec[:, 2] = np.unwrap(rec[:, 2])
             recorded = rec
     name = path.name
-    trial = Trial(name, gait or gait_from_name(name), stamps_a, q, truth)
-    return BagTrial(trial, recorded, rejected, dropped, held, read)
+    trial = Trial(name, gait or gait_from_name(name), stamps_a, q, truth, imu_rot)
+    return BagTrial(trial, recorded, rejected, dropped, held, read, imu_topic)
 
 
 def joint_input_from_config(config: dict[str, object], joint_names: Sequence[str]) -> JointInput:
@@ -286,6 +337,10 @@ def write_trial_bag(
     joint_topic: str = DEFAULT_JOINT_TOPIC,
     pose_topic: str = DEFAULT_POSE_TOPIC,
     frame_id: str = "mocap",
+    imu_quats_xyzw: np.ndarray | None = None,
+    imu_stamps_ns: Sequence[int] | None = None,
+    imu_topic: str = "/imu",
+    imu_frame_id: str = "link_00",
 ) -> Path:
     """Write a trial bag offline (rosbag2, version 9, sqlite3).
 
@@ -299,6 +354,11 @@ def write_trial_bag(
     true_poses : ndarray, shape (K, 3), optional
         Planar true poses (x, y, yaw), written as PoseStamped (z = 0).
     true_stamps_ns : sequence of int, length K, optional
+        Their stamps (default: ``stamps_ns``).
+    imu_quats_xyzw : ndarray, shape (N, 4), optional
+        Root-link orientations, written as ``sensor_msgs/Imu`` on ``imu_topic`` (frame
+        ``imu_frame_id``; no angular velocity or acceleration: covariances [-1, 0 ...]).
+    imu_stamps_ns : sequence of int, length N, optional
         Their stamps (default: ``stamps_ns``).
 
     Returns
@@ -345,12 +405,31 @@ def write_trial_bag(
                 ),
             )
             events.append((int(ns), 1, ps_t(header=header(int(ns), frame_id), pose=pose)))
-    events.sort(key=lambda e: (e[0], e[1]))
+    imu_t = types["sensor_msgs/msg/Imu"]
+    if imu_quats_xyzw is not None:
+        vec_t = types["geometry_msgs/msg/Vector3"]
+        unknown = np.zeros(9)
+        unknown[0] = -1.0  # sensor_msgs/Imu: "no estimate" of that quantity
+        istamps = stamps_ns if imu_stamps_ns is None else imu_stamps_ns
+        for ns, qv in zip(istamps, np.asarray(imu_quats_xyzw, float), strict=True):
+            msg = imu_t(
+                header=header(int(ns), imu_frame_id),
+                orientation=quat_t(x=qv[0], y=qv[1], z=qv[2], w=qv[3]),
+                orientation_covariance=np.zeros(9),
+                angular_velocity=vec_t(x=0.0, y=0.0, z=0.0),
+                angular_velocity_covariance=unknown.copy(),
+                linear_acceleration=vec_t(x=0.0, y=0.0, z=0.0),
+                linear_acceleration_covariance=unknown.copy(),
+            )
+            events.append((int(ns), 2, msg))
+    events.sort(key=lambda e: (e[0], -e[1]))  # at equal times: IMU, truth, then joints
     with Writer(path, version=9) as writer:
         conns = [
             writer.add_connection(joint_topic, js_t.__msgtype__, typestore=store),
             writer.add_connection(pose_topic, ps_t.__msgtype__, typestore=store),
         ]
+        if imu_quats_xyzw is not None:
+            conns.append(writer.add_connection(imu_topic, imu_t.__msgtype__, typestore=store))
         for ns, kind, msg in events:
             writer.write(conns[kind], ns, store.serialize_cdr(msg, msg.__msgtype__))
     return path

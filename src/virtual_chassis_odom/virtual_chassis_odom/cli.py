@@ -2,8 +2,11 @@
 
 ``python -m virtual_chassis_odom evaluate BAG...`` replays each bag's joint states through
 the model and prints eq. 17 to 20 per trial and per gait (and APE/RPE from ``evo``);
-``python -m virtual_chassis_odom tune --train BAG... --test BAG...`` searches (τ, δ) and
-prints Tables 2 to 4 with a Figure-7 heatmap. Both write ``--json FILE`` and PNG plots.
+``python -m virtual_chassis_odom tune --train BAG... --test BAG...`` searches (τ, δ) and the
+model variants (:data:`~virtual_chassis_odom.tuning.VARIANTS`), chooses per gait and overall
+on the training bags only, prints Tables 2 to 4 for the paper's model and the chosen one,
+and writes ROS 2 parameter files for the node (``--params-file``); ``evaluate
+--params-file FILE`` scores such a file. Both write ``--json FILE`` and PNG plots.
 """
 
 from __future__ import annotations
@@ -12,30 +15,40 @@ import argparse
 import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from virtual_chassis_odom.bags import (
+    AUTO,
     DEFAULT_JOINT_TOPIC,
     DEFAULT_ODOM_TOPIC,
     joint_input_from_config,
     read_trial,
 )
-from virtual_chassis_odom.config import load_config, params_from_config
+from virtual_chassis_odom.config import (
+    NODE_NAME,
+    load_config,
+    params_from_config,
+    with_params,
+    write_params_file,
+)
 from virtual_chassis_odom.errors import OdometryError
 from virtual_chassis_odom.joint_input import REASONS
 from virtual_chassis_odom.model import MotionModel
 from virtual_chassis_odom.tuning import (
     DEFAULT_DELTAS,
+    DEFAULT_MARGIN,
     DEFAULT_TAUS,
+    VARIANTS,
     evaluate_trials,
     format_summary_table,
     plot_heatmap,
     plot_paths,
     summarise,
-    tune,
+    tune_variants,
 )
 
 __all__ = ["evaluate_main", "main", "tune_main"]
@@ -57,8 +70,11 @@ def _clean(obj):
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config",
+        "--params-file",
+        dest="config",
         default="snake16",
-        help="parameter YAML, or a robot name for this package's config/<robot>.yaml",
+        help="ROS 2 parameter file (the node's --params-file, e.g. one written by tune), or a "
+        "robot name for this package's config/<robot>.yaml",
     )
     parser.add_argument("--tau", type=float, help="override tau (m)")
     parser.add_argument("--delta", type=float, help="override delta")
@@ -82,7 +98,7 @@ def _setup(args):
     return params, pose_topic, config
 
 
-def _read(paths: Sequence[str], args, params, pose_topic: str, config):
+def _read(paths: Sequence[str], args, params, pose_topic: str, config, imu_topic: str = ""):
     names = MotionModel.from_params(params).joint_names
     return [
         read_trial(
@@ -93,6 +109,8 @@ def _read(paths: Sequence[str], args, params, pose_topic: str, config):
             pose_topic=pose_topic,
             odom_topic=args.odom_topic,
             joint_input=joint_input_from_config(config, names),  # a fresh one per bag
+            imu_topic=imu_topic,
+            imu_max_age_s=float(config["imu_max_age_s"]),
         )
         for p in paths
     ]
@@ -147,9 +165,11 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         params, pose_topic, config = _setup(args)
-        bag_trials = _read(args.bags, args, params, pose_topic, config)
+        imu_topic = str(config["imu_topic"])  # as the node: the IMU heading iff imu_topic is set
+        bag_trials = _read(args.bags, args, params, pose_topic, config, imu_topic)
         trials = [b.trial for b in bag_trials]
-        replay = evaluate_trials(trials, params, with_evo=not args.no_evo)
+        use_imu = bool(imu_topic)
+        replay = evaluate_trials(trials, params, with_evo=not args.no_evo, use_imu=use_imu)
         deviations = {}
         for b, r in zip(bag_trials, replay, strict=True):
             if b.recorded_odom is not None:
@@ -168,7 +188,11 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
     except OdometryError as exc:
         print(f"evaluate: {exc}", file=sys.stderr)
         return 2
-    print(f"tau = {params.tau:g} m, delta = {params.delta:g}")
+    print(
+        f"tau = {params.tau:g} m, delta = {params.delta:g}, body_motion = {params.body_motion}"
+        f" (k = {params.friction_ratio:g}), slip = {params.slip:g}, slip_yaw = "
+        f"{params.slip_yaw:g}, heading: {'IMU ' + imu_topic if use_imu else 'eq. 15'}"
+    )
     print("\n".join(_dropped_lines(bag_trials)))
     print(_trial_table(results))
     print()
@@ -178,6 +202,11 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
     out = {
         "tau_m": params.tau,
         "delta": params.delta,
+        "body_motion": params.body_motion,
+        "friction_ratio": params.friction_ratio,
+        "slip": params.slip,
+        "slip_yaw": params.slip_yaw,
+        "imu_topic": imu_topic,
         "source": "recorded_odom" if args.use_recorded_odom else "replay",
         "trials": [r.as_dict() for r in results],
         "summary": [s.as_dict() for s in summarise(results)],
@@ -194,34 +223,111 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
 
 
 def tune_main(argv: Sequence[str] | None = None) -> int:
-    """The ``tune`` tool."""
+    """The ``tune`` tool: every variant on the training bags, the choice, parameter files."""
+    labels = [v.label for v in VARIANTS]
     parser = argparse.ArgumentParser(
-        prog="tune", description="Grid search of tau and delta (Tables 2-4, Figure 7)."
+        prog="tune",
+        description="Tune the odometry on training bags (the paper's tau, delta and the "
+        "variants: friction body motion, slip factor, IMU heading), choose per gait and "
+        "overall on the training bags only, score the held-out bags (Tables 2-4, paper's "
+        "model and the chosen one side by side), write ROS 2 parameter files for the node.",
     )
     parser.add_argument("--train", nargs="+", required=True, help="training trial bags")
     parser.add_argument("--test", nargs="+", required=True, help="held-out trial bags")
     parser.add_argument("--taus", type=float, nargs="+", default=list(DEFAULT_TAUS), help="m")
     parser.add_argument("--deltas", type=float, nargs="+", default=list(DEFAULT_DELTAS))
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=labels,
+        default=labels,
+        help="model variants searched (IMU ones only if every bag holds sensor_msgs/Imu)",
+    )
+    parser.add_argument(
+        "--margin",
+        type=float,
+        default=DEFAULT_MARGIN,
+        help="a variant with more fitted parameters is chosen only if its training error is "
+        "lower by more than this fraction",
+    )
+    parser.add_argument(
+        "--imu-topic",
+        help="sensor_msgs/Imu topic of the bags (default: the config's imu_topic, else the "
+        "bag's only Imu topic; '' for none)",
+    )
+    parser.add_argument(
+        "--params-out",
+        type=Path,
+        help="prefix of the parameter files written: PREFIX.yaml (general) and "
+        "PREFIX_<gait>.yaml (default: OUT_DIR/tuned)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _common(parser)
     args = parser.parse_args(argv)
+    started = time.monotonic()
+
+    def progress(message: str) -> None:
+        print(f"tune [{time.monotonic() - started:6.1f} s] {message}", file=sys.stderr)
+
     try:
         params, pose_topic, config = _setup(args)
-        train_bags = _read(args.train, args, params, pose_topic, config)
-        test_bags = _read(args.test, args, params, pose_topic, config)
+        imu_topic = args.imu_topic
+        if imu_topic is None:
+            imu_topic = str(config["imu_topic"]) or AUTO
+        train_bags = _read(args.train, args, params, pose_topic, config, imu_topic)
+        test_bags = _read(args.test, args, params, pose_topic, config, imu_topic)
         train = [b.trial for b in train_bags]
         test = [b.trial for b in test_bags]
-        result = tune(train, test, params, args.taus, args.deltas)
+        variants = [v for v in VARIANTS if v.label in args.variants]
+        report = tune_variants(
+            train,
+            test,
+            params,
+            args.taus,
+            args.deltas,
+            variants=variants,
+            margin=args.margin,
+            progress=None if args.quiet else progress,
+        )
     except OdometryError as exc:
         print(f"tune: {exc}", file=sys.stderr)
         return 2
     print("\n".join(_dropped_lines(train_bags + test_bags)))
-    print(result.tables())
+    for label, why in report.skipped.items():
+        print(f"variant {label} not searched: {why}")
+    print(report.tables())
+    imu_used = next((b.imu_topic for b in train_bags if b.imu_topic), "")
+    prefix = args.params_out or args.out_dir / "tuned"
+    prefix.parent.mkdir(parents=True, exist_ok=True)
+    written = {}
+    chosen = report.chosen
+    for key, p in chosen.params.items():
+        path = Path(f"{prefix}.yaml" if key == "all" else f"{prefix}_{key}.yaml")
+        values = with_params(config, p, imu_used if chosen.imu.get(key) else "")
+        what = "all gaits (general)" if key == "all" else f"gait {key}"
+        comment = (
+            f"virtual_chassis_odom tune: {what}, variant {chosen.chosen.get(key, '')}, "
+            f"mean eq. 20 error on the {len(train)} training bags {chosen.train_error[key]:.4f}\n"
+            f"ros2 run virtual_chassis_odom virtual_chassis_odom_node --ros-args "
+            f"--params-file {path}"
+        )
+        written[key] = str(write_params_file(path, values, NODE_NAME, comment))
+        print(f"parameters ({what}): {path}")
+    out = report.as_dict()
+    out["params_files"] = written
+    out["imu_topic"] = imu_used
     if args.json:
-        args.json.write_text(json.dumps(_clean(result.as_dict()), indent=2))
+        args.json.write_text(json.dumps(_clean(out), indent=2))
     if not args.no_plots:
         args.out_dir.mkdir(parents=True, exist_ok=True)
-        print(f"heatmap: {plot_heatmap(result, args.out_dir / 'tune_heatmap.png')}")
-        print(f"paths: {plot_paths(result.general, test, args.out_dir / 'tune_paths.png')}")
+        print(f"heatmap: {plot_heatmap(report.paper, args.out_dir / 'tune_heatmap.png')}")
+        if "all" in chosen.grid_errors:
+            heat = plot_heatmap(chosen, args.out_dir / "tune_heatmap_chosen.png")
+            print(f"heatmap (chosen, general): {heat}")
+        paper_paths = plot_paths(report.paper.general, test, args.out_dir / "tune_paths_paper.png")
+        print(f"paths (paper's model, general): {paper_paths}")
+        chosen_paths = plot_paths(chosen.specific, test, args.out_dir / "tune_paths.png")
+        print(f"paths (chosen, per gait): {chosen_paths}")
     return 0
 
 

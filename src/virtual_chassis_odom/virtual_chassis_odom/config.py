@@ -20,8 +20,11 @@ __all__ = [
     "PARAMS",
     "config_path",
     "load_config",
+    "params_file_text",
     "params_from_config",
     "share_directory",
+    "with_params",
+    "write_params_file",
 ]
 
 PACKAGE = "virtual_chassis_odom"
@@ -207,3 +210,61 @@ def params_from_config(config: dict[str, object]) -> OdometryParams:
         slip=float(config["slip"]),
         slip_yaw=float(config["slip_yaw"]),
     )
+
+
+def with_params(
+    config: dict[str, object], params: OdometryParams, imu_topic: str | None = None
+) -> dict[str, object]:
+    """``config`` with the model's values of ``params`` (and ``imu_topic`` if given).
+
+    The inverse of :func:`params_from_config` for the tuned values: ``tau``, ``delta``,
+    ``body_motion``, ``friction_ratio``, ``slip``, ``slip_yaw`` (and ``module_diameter`` if
+    ``params.diameter`` is set); every other value is kept.
+    """
+    out = dict(config)
+    out.update(
+        robot=params.robot,
+        tau=float(params.tau),
+        delta=float(params.delta),
+        body_motion=params.body_motion,
+        friction_ratio=float(params.friction_ratio),
+        slip=float(params.slip),
+        slip_yaw=float(params.slip_yaw),
+        degenerate_gap=float(params.degenerate_gap),
+    )
+    if params.diameter is not None:
+        out["module_diameter"] = float(params.diameter)
+    if imu_topic is not None:
+        out["imu_topic"] = imu_topic
+    return out
+
+
+def params_file_text(
+    config: dict[str, object], node_name: str = NODE_NAME, comment: str = ""
+) -> str:
+    """A ROS 2 parameter file (``<node_name>: ros__parameters: ...``) of every parameter.
+
+    Every value is checked against its :data:`PARAMS` spec first (the node would refuse the
+    file otherwise); floats are written with ``repr`` precision, so the node and
+    :func:`load_config` read back exactly these numbers. ``comment`` lines go on top.
+    """
+    values = {}
+    for name, value in config.items():
+        if name not in _SPECS:
+            continue
+        try:
+            values[name] = check_value(_SPECS[name], value)
+        except ParamError as exc:
+            raise OdometryError(f"cannot write {name}: {exc}") from exc
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    body = yaml.safe_dump({node_name: {"ros__parameters": values}}, sort_keys=False)
+    return head + body
+
+
+def write_params_file(
+    path: str | Path, config: dict[str, object], node_name: str = NODE_NAME, comment: str = ""
+) -> Path:
+    """Write :func:`params_file_text` to ``path`` (for ``--params-file``); returns the path."""
+    path = Path(path)
+    path.write_text(params_file_text(config, node_name, comment))
+    return path

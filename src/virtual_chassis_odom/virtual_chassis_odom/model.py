@@ -590,7 +590,8 @@ def odometry_from_joint_trajectory(
     imu_rotations : ndarray, shape (T, 3, 3), optional
         Orientation of the root link in the world (z up) at the same samples, from an IMU;
         when given, the heading increments come from it (:func:`.body_motion.imu_headings`)
-        instead of eq. 15 (``slip_yaw`` is then not applied).
+        instead of eq. 15 (``slip_yaw`` is then not applied). A row of NaN (no IMU sample
+        near that joint sample) gives eq. 15's step on both sides of it, as the node does.
 
     Returns
     -------
@@ -610,8 +611,28 @@ def odometry_from_joint_trajectory(
         imu_rotations = np.asarray(imu_rotations, float)
         if imu_rotations.shape != (len(q), 3, 3):
             raise OdometryError(f"imu_rotations must have shape ({len(q)}, 3, 3)")
-        inc[:, 2] = np.diff(imu_headings(imu_rotations, chassis))
+        inc[:, 2] = _imu_increments(imu_rotations, chassis, inc[:, 2])
     return compose_increments(inc)
+
+
+def _imu_increments(
+    imu_rotations: np.ndarray, chassis: np.ndarray, fallback: np.ndarray
+) -> np.ndarray:
+    """Heading steps from the IMU where both ends have an orientation, else ``fallback``.
+
+    A sample whose IMU rotation is NaN (no IMU sample near it, as the node's
+    ``ImuOrientationBuffer.rotation_for`` returning None) gives eq. 15's step on both of its
+    sides, as :meth:`VirtualChassisOdometry.update` does online; the step is the wrapped
+    difference of the headings, the online formula.
+    """
+    ok = np.isfinite(imu_rotations).all(axis=(1, 2))
+    if ok.all():
+        return np.diff(imu_headings(imu_rotations, chassis))
+    rw = np.where(ok[:, None, None], imu_rotations, np.eye(3)) @ chassis
+    heading = np.arctan2(rw[:, 1, 0], rw[:, 0, 0])
+    step = (np.diff(heading) + math.pi) % (2 * math.pi) - math.pi
+    both = ok[1:] & ok[:-1]
+    return np.where(both, step, fallback)
 
 
 class VirtualChassisOdometry:

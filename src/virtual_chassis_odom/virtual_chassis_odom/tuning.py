@@ -1,23 +1,26 @@
-"""Tuning τ and δ on trials, and the paper's tables (Figure 7, Tables 2 to 4).
+"""Tuning the motion model on trials, and the paper's tables (Figure 7, Tables 2 to 4).
 
 A :class:`Trial` is a joint-angle sequence with the true planar poses at the same stamps
-and a gait label. :func:`tune` evaluates eq. 20 over a (τ, δ) grid for every training trial
-(the geometry that does not depend on τ and δ is computed once per trial), averages it per
-gait and over all trials (Figure 7), takes the best pair per gait (Table 2) and overall,
-and reports the errors on held-out trials with the gait's own pair (Table 3) and with the
-general pair (Table 4).
+and a gait label. One search engine, :func:`tune_options`, evaluates eq. 20 over a (τ, δ)
+grid for every training trial (the geometry that does not depend on τ and δ is computed
+once per trial) for one model variant (body motion, friction ratio k, a slip factor fitted
+in closed form, IMU heading), averages it per gait and over all trials (Figure 7), takes the
+best parameters per gait (Table 2) and overall, and reports the errors on held-out trials
+with the gait's own parameters (Table 3) and with the general ones (Table 4).
+:func:`tune` is the paper's search (its model only); :func:`tune_variants` runs every
+:data:`VARIANTS` member and :func:`select_per_gait` chooses among them, on the training
+trials' errors only.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from virtual_chassis_odom.body_motion import imu_headings
 from virtual_chassis_odom.errors import OdometryError
 from virtual_chassis_odom.metrics import (
     MotionErrors,
@@ -31,6 +34,7 @@ from virtual_chassis_odom.metrics import (
 from virtual_chassis_odom.model import (
     MotionModel,
     OdometryParams,
+    _imu_increments,
     compose_increments,
     contact_weights,
     increments_from_terms,
@@ -40,18 +44,25 @@ from virtual_chassis_odom.model import (
 
 __all__ = [
     "DEFAULT_DELTAS",
+    "DEFAULT_MARGIN",
     "DEFAULT_TAUS",
+    "VARIANTS",
     "GaitSummary",
     "Trial",
     "TrialResult",
+    "TuningReport",
     "TuningResult",
+    "Variant",
     "evaluate_trials",
     "format_summary_table",
     "plot_heatmap",
     "plot_paths",
+    "select_per_gait",
+    "side_by_side",
     "summarise",
     "tune",
     "tune_options",
+    "tune_variants",
 ]
 
 # Grids around the paper's Table 2 values (τ in m: 0.75 cm and 7.5 cm; δ = 1 and -15).
@@ -254,6 +265,18 @@ class TuningResult:
         Best (τ, δ) per gait and ``"all"`` (the general pair; Table 2).
     specific, general : list of TrialResult
         Held-out trials with their gait's pair (Table 3) and with the general pair (Table 4).
+    slips : dict of str to float
+        The slip factor per gait and ``"all"`` (1 without ``fit_slip``).
+    label : str
+        The variant's name (``"paper"``, ``"friction+slip"``, ``"chosen"`` ...).
+    params : dict of str to OdometryParams
+        The tuned parameters per gait and ``"all"``.
+    train_error : dict of str to float
+        Mean eq. 20 error of the training trials at ``params`` (what the choice minimised).
+    chosen : dict of str to str
+        The variant each key's parameters come from (after :func:`select_per_gait`).
+    imu : dict of str to bool
+        Whether each key's parameters take the heading from the IMU.
     """
 
     taus: np.ndarray
@@ -267,6 +290,7 @@ class TuningResult:
     params: dict[str, OdometryParams] = field(default_factory=dict)
     train_error: dict[str, float] = field(default_factory=dict)
     chosen: dict[str, str] = field(default_factory=dict)
+    imu: dict[str, bool] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {
@@ -279,6 +303,8 @@ class TuningResult:
                     "body_motion": p.body_motion,
                     "friction_ratio": p.friction_ratio,
                     "slip": p.slip,
+                    "slip_yaw": p.slip_yaw,
+                    "imu_heading": self.imu.get(k, False),
                 }
                 for k, p in self.params.items()
             },
@@ -315,84 +341,6 @@ class TuningResult:
         return "\n".join(rows)
 
 
-def _grid_errors(
-    trial: Trial, model: MotionModel, taus: np.ndarray, deltas: np.ndarray
-) -> np.ndarray:
-    """Eq. 20 of one trial over the grid, shape (A, B); one τ row at a time, all δ at once."""
-    terms = model.terms(trial.joint_positions)
-    length = model.robot_length()
-    meas = polar_motion(trial.true_poses[0], trial.true_poses[-1])
-    weights = gait_weights(trial.gait)
-    scale = length if is_turn_in_place(trial.gait) else meas.r
-    if scale <= 0:
-        raise OdometryError(f"trial {trial.name!r}: the true motion has r = 0")
-    out = np.empty((len(taus), len(deltas)))
-    d = np.asarray(deltas, float)[:, None, None]
-    for i, tau in enumerate(taus):
-        w_hat = contact_weights(terms.z[None], tau, d)  # (B, S, M), eq. 9-11
-        dm = -np.einsum("bsm,smk->bsk", w_hat, terms.delta_p_xy)  # eq. 12
-        dth = -np.einsum("bsm,sm->bs", w_hat, terms.tangential)  # eq. 15
-        end = compose_increments(np.concatenate([dm, dth[..., None]], axis=-1))[:, -1]
-        r_pred = np.hypot(end[:, 0], end[:, 1])
-        phi_pred = np.arctan2(end[:, 1], end[:, 0])
-        eps_r = (meas.r - r_pred) / scale  # eq. 17
-        eps_phi = wrap_angle(meas.phi - phi_pred) / np.pi  # eq. 18
-        eps_theta = (meas.theta - end[:, 2]) / np.pi  # eq. 19
-        lr, lp, lt = weights
-        out[i] = np.sqrt(lr * eps_r**2 + lp * eps_phi**2 + lt * eps_theta**2)  # eq. 20
-    return out
-
-
-def tune(
-    train: Sequence[Trial],
-    test: Sequence[Trial],
-    params: OdometryParams | None = None,
-    taus: Sequence[float] = DEFAULT_TAUS,
-    deltas: Sequence[float] = DEFAULT_DELTAS,
-) -> TuningResult:
-    """Grid search of (τ, δ) on ``train``; errors on ``test`` (Tables 2 to 4, Figure 7).
-
-    Parameters
-    ----------
-    train, test : sequence of Trial
-        Training and held-out trials (gait labels group them; a gait with no training
-        trials uses the general pair for its "specific" row).
-    params : OdometryParams, optional
-        Robot and the other parameters (τ, δ are replaced by the grid's).
-    taus : sequence of float
-        Thresholds τ, m (> 0).
-    deltas : sequence of float
-        Curvatures δ.
-
-    Returns
-    -------
-    TuningResult
-    """
-    if not train:
-        raise OdometryError("tune needs at least one training trial")
-    params = OdometryParams() if params is None else params
-    taus_a = np.asarray(taus, float)
-    deltas_a = np.asarray(deltas, float)
-    if taus_a.size == 0 or deltas_a.size == 0 or np.any(taus_a <= 0):
-        raise OdometryError("the grid needs positive taus (m) and at least one delta")
-    model = MotionModel.from_params(params)
-    per_trial = {t.name: _grid_errors(t, model, taus_a, deltas_a) for t in train}
-    grid: dict[str, np.ndarray] = {}
-    for gait in sorted({t.gait for t in train}):
-        grid[gait] = np.mean([per_trial[t.name] for t in train if t.gait == gait], axis=0)
-    grid["all"] = np.mean(list(per_trial.values()), axis=0)
-    best = {}
-    for key, errors in grid.items():
-        i, j = np.unravel_index(np.nanargmin(errors), errors.shape)
-        best[key] = (float(taus_a[i]), float(deltas_a[j]))
-    specific, general = [], []
-    for trial in test:
-        tau, delta = best.get(trial.gait, best["all"])
-        specific += evaluate_trials([trial], params.with_weights(tau, delta))
-        general += evaluate_trials([trial], params.with_weights(*best["all"]))
-    return TuningResult(taus_a, deltas_a, grid, best, specific, general)
-
-
 def _end_poses_grid(
     trial: Trial,
     model: MotionModel,
@@ -401,20 +349,36 @@ def _end_poses_grid(
     deltas: np.ndarray,
     use_imu: bool,
 ) -> np.ndarray:
-    """End poses (x, y, θ) of one trial over a (τ, δ) grid with ``params``' options, (A, B, 3)."""
+    """End poses (x, y, θ) of one trial over a (τ, δ) grid with ``params``' options, (A, B, 3).
+
+    The geometry that does not depend on (τ, δ) (FK, chassis, eq. 4 to 8, 13, 14) is
+    computed once; for the paper's body motion all δ of a τ row are weighted at once.
+    """
     a, r, chassis = model.chassis_sequence(np.asarray(trial.joint_positions, float))
     terms = step_terms(a, r, model.diameter)
-    dtheta_imu = None
+    imu = None
     if use_imu:
         if trial.imu_rotations is None:
             raise OdometryError(f"trial {trial.name!r} has no IMU data")
-        dtheta_imu = np.diff(imu_headings(trial.imu_rotations, chassis))
+        imu = np.asarray(trial.imu_rotations, float)
     out = np.empty((len(taus), len(deltas), 3))
+    d = np.asarray(deltas, float)[:, None, None]
     for i, tau in enumerate(taus):
-        for j, delta in enumerate(deltas):
-            inc = increments_from_terms(terms, float(tau), float(delta), params)
-            if dtheta_imu is not None:
-                inc[:, 2] = dtheta_imu
+        if params.body_motion == "paper":
+            w_hat = contact_weights(terms.z[None], tau, d)  # (B, S, M), eq. 9-11
+            dm = -np.einsum("bsm,smk->bsk", w_hat, terms.delta_p_xy)  # eq. 12
+            dth = -np.einsum("bsm,sm->bs", w_hat, terms.tangential)  # eq. 15
+            inc = np.concatenate([dm, dth[..., None]], axis=-1)
+            inc = inc * np.array([params.slip, params.slip, params.slip_yaw])
+            rows = list(inc)
+        else:
+            rows = [
+                increments_from_terms(terms, float(tau), float(delta), params) for delta in deltas
+            ]
+        for j, inc in enumerate(rows):
+            if imu is not None:
+                inc = inc.copy()
+                inc[:, 2] = _imu_increments(imu, chassis, inc[:, 2])
             out[i, j] = compose_increments(inc)[-1]
     return out
 
@@ -430,18 +394,19 @@ def tune_options(
     use_imu: bool = False,
     friction_ratios: Sequence[float] | None = None,
     label: str = "",
+    progress: Callable[[str], None] | None = None,
 ) -> TuningResult:
-    """:func:`tune` for any model options (``params.body_motion``, ``slip``, IMU heading).
+    """The grid search for one model variant: (τ, δ) and the variant's own parameters.
 
     The grid search of (τ, δ) on ``train`` minimises the mean eq. 20 error per gait and
-    overall (Table 2), as :func:`tune` does, with the model ``params`` describes. With
-    ``fit_slip`` each grid point also gets the translation factor ``slip`` that minimises
-    the summed squared ε_r (eq. 17) of its trials, in closed form (a factor on every step's
-    translation scales the end position and leaves φ and θ unchanged):
+    overall (Figure 7, Table 2), with the model ``params`` describes. With ``fit_slip`` each
+    grid point also gets the translation factor ``slip`` that minimises the summed squared
+    ε_r (eq. 17) of its trials, in closed form (a factor on every step's translation scales
+    the end position and leaves φ and θ unchanged):
     ``s = Σ (r_m r_p / ρ²) / Σ (r_p² / ρ²)``, ρ the eq. 17 normaliser. With
     ``friction_ratios`` the friction ratio k is searched too (``body_motion="friction"``).
-    The held-out trials are then scored with each gait's parameters (Table 3) and with the
-    general ones (Table 4).
+    Only ``train`` is used to choose; the held-out trials are then scored with each gait's
+    parameters (Table 3) and with the general ones (Table 4).
 
     Parameters
     ----------
@@ -458,35 +423,46 @@ def tune_options(
         Values of k to search.
     label : str
         Name of the variant in the tables and the JSON.
+    progress : callable, optional
+        Called with a one-line message per trial searched (the CLI prints it on stderr).
 
     Returns
     -------
     TuningResult
         With ``slips`` and ``params`` (the tuned :class:`OdometryParams` per gait and
-        ``"all"``).
+        ``"all"``) and ``train_error`` (their mean eq. 20 error on the training trials).
     """
     if not train:
-        raise OdometryError("tune_options needs at least one training trial")
+        raise OdometryError("tuning needs at least one training trial")
     params = OdometryParams() if params is None else params
     taus_a = np.asarray(taus, float)
     deltas_a = np.asarray(deltas, float)
     if taus_a.size == 0 or deltas_a.size == 0 or np.any(taus_a <= 0):
         raise OdometryError("the grid needs positive taus (m) and at least one delta")
     ratios = [params.friction_ratio] if friction_ratios is None else list(friction_ratios)
+    if not ratios:
+        raise OdometryError("friction_ratios is empty")
     model = MotionModel.from_params(params)
     length = model.robot_length()
     meas = {t.name: polar_motion(t.true_poses[0], t.true_poses[-1]) for t in train}
     scale = {t.name: length if is_turn_in_place(t.gait) else meas[t.name].r for t in train}
-    if any(v <= 0 for v in scale.values()):
-        raise OdometryError("a training trial's true motion has r = 0")
+    flat = [t.name for t in train if scale[t.name] <= 0]
+    if flat:
+        raise OdometryError(f"training trials {flat}: the true motion has r = 0")
     groups = {g: [t for t in train if t.gait == g] for g in sorted({t.gait for t in train})}
     groups["all"] = list(train)
     grid: dict[str, np.ndarray] = {}
     tuned: dict[str, OdometryParams] = {}
     score: dict[str, float] = {}
+    name = label or params.body_motion
     for k in ratios:
         base = replace(params, slip=1.0, friction_ratio=float(k))
-        ends = {t.name: _end_poses_grid(t, model, base, taus_a, deltas_a, use_imu) for t in train}
+        ends = {}
+        for n, t in enumerate(train):
+            if progress is not None:
+                extra = f" k={k:g}" if params.body_motion == "friction" else ""
+                progress(f"{name}{extra}: trial {n + 1}/{len(train)} ({t.name})")
+            ends[t.name] = _end_poses_grid(t, model, base, taus_a, deltas_a, use_imu)
         for key, trials in groups.items():
             r_pred = np.stack(
                 [np.hypot(*np.moveaxis(ends[t.name][..., :2], -1, 0)) for t in trials]
@@ -498,6 +474,7 @@ def tune_options(
                 num = (r_meas * r_pred / rho**2).sum(0)
                 den = (r_pred**2 / rho**2).sum(0)
                 s = np.where(den > 0, num / np.where(den > 0, den, 1.0), 1.0)
+                s = np.clip(s, 1e-3, 100.0)  # the node's range for `slip`
             errs = []
             for n, t in enumerate(trials):
                 e = ends[t.name]
@@ -529,10 +506,281 @@ def tune_options(
         specific,
         general,
         slips,
-        label or params.body_motion,
+        name,
         tuned,
         score,
+        {k: name for k in tuned},
+        {k: use_imu for k in tuned},
     )
+
+
+def tune(
+    train: Sequence[Trial],
+    test: Sequence[Trial],
+    params: OdometryParams | None = None,
+    taus: Sequence[float] = DEFAULT_TAUS,
+    deltas: Sequence[float] = DEFAULT_DELTAS,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> TuningResult:
+    """The paper's tuning: grid search of (τ, δ) on ``train``, errors on ``test``.
+
+    :func:`tune_options` with the paper's model (eq. 12, 15, no slip factors, whatever the
+    options of ``params``): Figure 7 (``grid_errors``), Table 2 (``best``: per gait and
+    ``"all"``, the general pair), Table 3 (``specific``: each held-out trial with its gait's
+    pair; a gait with no training trials uses the general pair) and Table 4 (``general``).
+
+    Parameters
+    ----------
+    train, test : sequence of Trial
+    params : OdometryParams, optional
+        Robot and the other parameters (τ, δ are replaced by the grid's).
+    taus : sequence of float
+        Thresholds τ, m (> 0).
+    deltas : sequence of float
+        Curvatures δ.
+
+    Returns
+    -------
+    TuningResult
+    """
+    params = OdometryParams() if params is None else params
+    paper = replace(params, body_motion="paper", slip=1.0, slip_yaw=1.0)
+    return tune_options(train, test, paper, taus, deltas, label="paper", progress=progress)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A model variant :func:`tune_variants` searches.
+
+    Attributes
+    ----------
+    label : str
+    body_motion : {"paper", "friction"}
+    fit_slip : bool
+        A translation slip factor per gait (closed form, :func:`tune_options`).
+    use_imu : bool
+        The heading from the trials' IMU (only when every trial has one).
+    friction_ratios : tuple of float
+        k searched for ``body_motion="friction"``.
+    taus, deltas : tuple of float or None
+        Its own (τ, δ) grid (None: the one :func:`tune_variants` is given).
+    """
+
+    label: str
+    body_motion: str = "paper"
+    fit_slip: bool = False
+    use_imu: bool = False
+    friction_ratios: tuple[float, ...] = ()
+    taus: tuple[float, ...] | None = None
+    deltas: tuple[float, ...] | None = None
+
+    @property
+    def n_parameters(self) -> int:
+        """Parameters fitted per gait: τ, δ, then slip, then k (the IMU adds none)."""
+        return 2 + int(self.fit_slip) + int(self.body_motion == "friction")
+
+
+# The friction fit costs ~25 least-squares solves per step: a coarser (τ, δ) grid for it.
+FRICTION_TAUS = (0.005, 0.01, 0.02, 0.04, 0.075)
+FRICTION_DELTAS = (-15.0, -5.0, 0.0, 5.0)
+FRICTION_RATIOS = (1.5, 2.0, 3.0)
+
+#: The variants the ``tune`` tool searches, simplest first (the order breaks near-ties).
+VARIANTS: tuple[Variant, ...] = (
+    Variant("paper"),
+    Variant("paper+slip", fit_slip=True),
+    Variant(
+        "friction+slip", "friction", True, False, FRICTION_RATIOS, FRICTION_TAUS, FRICTION_DELTAS
+    ),
+    Variant("paper+slip+imu", fit_slip=True, use_imu=True),
+    Variant(
+        "friction+slip+imu", "friction", True, True, FRICTION_RATIOS, FRICTION_TAUS, FRICTION_DELTAS
+    ),
+)
+#: A variant with more fitted parameters replaces a simpler one only if its training error
+#: is lower by more than this fraction (a guard against fitting the training trials' noise).
+DEFAULT_MARGIN = 0.05
+
+
+def select_per_gait(
+    results: Sequence[TuningResult],
+    label: str = "chosen",
+    margin: float = DEFAULT_MARGIN,
+    complexity: Sequence[int] | None = None,
+) -> TuningResult:
+    """Per gait (and for the general row ``"all"``), the variant with the lowest training error.
+
+    Only ``train_error`` (the mean eq. 20 error of the training trials at each variant's
+    tuned parameters) decides: the held-out trials never do. Going through ``results`` in
+    order of ``complexity`` (fitted parameters; default: the given order), a variant replaces
+    the current choice only if its training error is below ``(1 - margin)`` times it. The
+    held-out rows (Tables 3 and 4) are copied from the chosen variants.
+
+    Returns
+    -------
+    TuningResult
+        ``params`` / ``best`` / ``slips`` / ``train_error`` of the chosen variants,
+        ``chosen`` their labels, ``grid_errors`` the chosen variants' grids.
+    """
+    if not results:
+        raise OdometryError("select_per_gait needs at least one tuning result")
+    order = list(range(len(results)))
+    if complexity is not None:
+        order.sort(key=lambda n: complexity[n])
+    keys = sorted(set().union(*(r.train_error for r in results)))
+    pick: dict[str, TuningResult] = {}
+    for key in keys:
+        for n in order:
+            r = results[n]
+            err = r.train_error.get(key, math.inf)
+            if key not in pick or err < (1.0 - margin) * pick[key].train_error[key]:
+                pick[key] = r
+    gaits_of = {r.trial: r.gait for r in results[0].specific}
+    specific = [
+        next(x for x in pick.get(g, pick["all"]).specific if x.trial == name)
+        for name, g in gaits_of.items()
+    ]
+    return TuningResult(
+        results[0].taus,
+        results[0].deltas,
+        {k: r.grid_errors[k] for k, r in pick.items() if k in r.grid_errors},
+        {k: r.best[k] for k, r in pick.items()},
+        specific,
+        list(pick["all"].general),
+        {k: r.slips[k] for k, r in pick.items()},
+        label,
+        {k: r.params[k] for k, r in pick.items()},
+        {k: r.train_error[k] for k, r in pick.items()},
+        {k: r.chosen.get(k, r.label) for k, r in pick.items()},
+        {k: r.imu.get(k, False) for k, r in pick.items()},
+    )
+
+
+@dataclass(frozen=True)
+class TuningReport:
+    """What :func:`tune_variants` found: the paper's tuning, every variant, the choice."""
+
+    paper: TuningResult
+    variants: dict[str, TuningResult]
+    chosen: TuningResult
+    skipped: dict[str, str] = field(default_factory=dict)
+
+    def tables(self) -> str:
+        """The paper's Tables 2 to 4, paper's model and chosen model side by side."""
+        return side_by_side(self.paper, self.chosen)
+
+    def as_dict(self) -> dict:
+        return {
+            "paper": self.paper.as_dict(),
+            "chosen": self.chosen.as_dict(),
+            "variants": {k: v.as_dict() for k, v in self.variants.items()},
+            "skipped_variants": dict(self.skipped),
+        }
+
+
+def tune_variants(
+    train: Sequence[Trial],
+    test: Sequence[Trial],
+    params: OdometryParams | None = None,
+    taus: Sequence[float] = DEFAULT_TAUS,
+    deltas: Sequence[float] = DEFAULT_DELTAS,
+    *,
+    variants: Sequence[Variant] = VARIANTS,
+    margin: float = DEFAULT_MARGIN,
+    progress: Callable[[str], None] | None = None,
+) -> TuningReport:
+    """Tune every variant on ``train``, choose per gait and overall, score on ``test``.
+
+    Each variant is searched by :func:`tune_options` (τ, δ, and its slip factor and friction
+    ratio); :func:`select_per_gait` then picks, per gait and for the general parameters,
+    by training error only. IMU variants are skipped (and said so in ``skipped``) unless
+    every training and held-out trial has ``imu_rotations``.
+
+    Returns
+    -------
+    TuningReport
+        ``paper`` (the paper's model, :func:`tune`), ``variants`` by label, ``chosen``.
+    """
+    params = OdometryParams() if params is None else params
+    have_imu = all(t.imu_rotations is not None for t in [*train, *test])
+    runs: dict[str, TuningResult] = {}
+    skipped: dict[str, str] = {}
+    kept: list[Variant] = []
+    for v in variants:
+        if v.use_imu and not have_imu:
+            skipped[v.label] = "not every trial has IMU orientations"
+            continue
+        kept.append(v)
+        opts = replace(params, body_motion=v.body_motion, slip=1.0, slip_yaw=1.0)
+        runs[v.label] = tune_options(
+            train,
+            test,
+            opts,
+            taus if v.taus is None else v.taus,
+            deltas if v.deltas is None else v.deltas,
+            fit_slip=v.fit_slip,
+            use_imu=v.use_imu,
+            friction_ratios=v.friction_ratios or None,
+            label=v.label,
+            progress=progress,
+        )
+    if not runs:
+        raise OdometryError(f"no variant could be run: {skipped}")
+    paper = runs.get("paper") or tune(train, test, params, taus, deltas, progress=progress)
+    chosen = select_per_gait(
+        [runs[v.label] for v in kept], "chosen", margin, [v.n_parameters for v in kept]
+    )
+    return TuningReport(paper, runs, chosen, skipped)
+
+
+def side_by_side(paper: TuningResult, chosen: TuningResult) -> str:
+    """Tables 2 to 4 for two tunings, one row per gait and model (paper's Table 3 layout)."""
+    lines = ["Table 2 (parameters chosen on the training trials only)"]
+    head = (
+        f"{'gait':<16}{'model':<19}{'tau(cm)':>8}{'delta':>7}{'slip':>7}{'k':>6}{'train eq.20':>12}"
+    )
+    lines += [head, "-" * len(head)]
+    for key in chosen.params:
+        for res in (paper, chosen):
+            p = res.params.get(key)
+            if p is None:
+                continue
+            k = f"{p.friction_ratio:6.2f}" if p.body_motion == "friction" else "     -"
+            lines.append(
+                f"{key:<16}{res.chosen.get(key, res.label):<19}{100 * p.tau:8.2f}"
+                f"{p.delta:7.1f}{p.slip:7.3f}{k}{res.train_error.get(key, math.nan):12.4f}"
+            )
+    for title, attr in (
+        ("Table 3 (held out, each gait's parameters)", "specific"),
+        ("Table 4 (held out, the general parameters)", "general"),
+    ):
+        lines += ["", title]
+        head = (
+            f"{'gait':<16}{'model':<19}{'n':>3} {'r(%)':>7}{'dev':>6} {'phi(deg)':>9}{'dev':>6}"
+            f" {'theta':>8}{'dev':>7} {'eq.20':>7}"
+        )
+        lines += [head, "-" * len(head)]
+        rows = {s.gait: s for s in summarise(getattr(paper, attr))}
+        mine = {s.gait: s for s in summarise(getattr(chosen, attr))}
+        for gait in sorted(set(rows) | set(mine)):
+            for res, summ in ((paper, rows.get(gait)), (chosen, mine.get(gait))):
+                if summ is None:
+                    continue
+                key = gait if (attr == "specific" and gait in res.params) else "all"
+                model = res.chosen.get(key, res.label)
+                turn = is_turn_in_place(gait)
+                phi = "      -     -" if turn else f"{summ.phi_deg[0]:9.1f}{summ.phi_deg[1]:6.1f}"
+                if turn:
+                    theta = f"{summ.theta_pct[0]:7.1f}%{summ.theta_pct[1]:6.1f}%"
+                else:
+                    theta = f"{summ.theta_deg[0]:7.1f}d{summ.theta_deg[1]:6.1f}d"
+                lines.append(
+                    f"{gait:<16}{model:<19}{summ.n:>3} {summ.r_pct[0]:7.1f}{summ.r_pct[1]:6.1f}"
+                    f" {phi} {theta} {summ.total[0]:7.3f}"
+                )
+    lines.append("(turn-in-place: r in % of the robot length, theta in %)")
+    return "\n".join(lines)
 
 
 def plot_heatmap(result: TuningResult, path: str | Path, key: str = "all") -> Path:
