@@ -84,6 +84,20 @@ PARAMS: tuple[Param, ...] = (
     Param("chassis_frame", "virtual_chassis", "child_frame_id of the odometry", read_only=True),
     Param("pose_topic", "/mocap/snake16/pose", "ground-truth PoseStamped, for evaluate/tune"),
     Param(
+        "truth_topic",
+        "",
+        "ground-truth PoseStamped to grade the odometry against live (~/grading, "
+        "/diagnostics); empty = off",
+        read_only=True,
+    ),
+    Param(
+        "truth_max_age_s",
+        0.1,
+        "largest gap between an odometry stamp and the truth samples graded against it, s",
+        range=(1e-4, 10.0),
+        read_only=True,
+    ),
+    Param(
         "sigma_translation_per_m",
         0.10,
         "std of x, y per metre travelled (covariance)",

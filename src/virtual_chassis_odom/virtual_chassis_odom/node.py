@@ -23,6 +23,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -35,6 +36,7 @@ from articulated_description.description import joint_limits
 from virtual_chassis_odom.config import NODE_NAME, PARAMS, load_config, params_from_config
 from virtual_chassis_odom.covariance import CovarianceModel
 from virtual_chassis_odom.errors import OdometryError
+from virtual_chassis_odom.grading import DriftGrader
 from virtual_chassis_odom.imu import ImuOrientationBuffer
 from virtual_chassis_odom.joint_input import JointInput
 from virtual_chassis_odom.model import VirtualChassisOdometry
@@ -56,6 +58,9 @@ QOS = {
     # RELIABLE: recorded for evaluation and read by planners; depth for bursts of input.
     "odom": QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
     "diagnostics": QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+    # BEST_EFFORT matches both kinds of publisher (a mocap stream may be sensor-data QoS).
+    "truth": QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT),
+    "grading": QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
 }
 _MODEL_PARAMS = ("tau", "delta", "slip", "slip_yaw", "friction_ratio")
 _INPUT_PARAMS = {
@@ -144,6 +149,29 @@ class VirtualChassisOdomNode(Node):
             self.imu_subscription = self.create_subscription(
                 Imu, imu_topic, self._on_imu, QOS["imu"], qos_overriding_options=QOS_OVERRIDES
             )
+        self.grader: DriftGrader | None = None
+        truth_topic = values["truth_topic"]
+        if truth_topic:
+            try:
+                self.grader = DriftGrader(values["truth_max_age_s"])
+            except OdometryError as exc:
+                raise SystemExit(f"{NODE_NAME}: {exc}") from exc
+            self.truth_subscription = self.create_subscription(
+                PoseStamped,
+                truth_topic,
+                self._on_truth,
+                QOS["truth"],
+                qos_overriding_options=QOS_OVERRIDES,
+            )
+            # diagnostic_msgs/DiagnosticStatus: the same status as in /diagnostics, named
+            # values (drift_per_m, heading_error_rad, ...) that `ros2 topic echo` shows as they
+            # are, and a level that says whether the odometry does as well as it claims.
+            self.grading_publisher = self.create_publisher(
+                DiagnosticStatus,
+                "~/grading",
+                QOS["grading"],
+                qos_overriding_options=QOS_OVERRIDES,
+            )
         self._status_key: tuple | None = None
         self.diagnostics_timer = self.create_timer(
             values["diagnostics_period_s"], self.publish_diagnostics
@@ -222,6 +250,8 @@ class VirtualChassisOdomNode(Node):
             out.twist.covariance = self.covariance.twist(0.0, 0.0, degraded)
         self.publisher.publish(out)
         self.published += 1
+        if self.grader is not None:
+            self.grader.grade(stamp_ns, (x, y, yaw))
         if degraded:
             self.get_logger().warning(
                 f"degraded: holding {sorted(sample.held)}",
@@ -250,8 +280,61 @@ class VirtualChassisOdomNode(Node):
             ],
         )
         array = DiagnosticArray(status=[status])
+        if self.grader is not None:
+            grading = self.grading_status()
+            array.status.append(grading)
+            self.grading_publisher.publish(grading)
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics.publish(array)
+
+    def grading_status(self) -> DiagnosticStatus:
+        """The live grade (:mod:`virtual_chassis_odom.grading`) as a diagnostics status.
+
+        OK while the drift per metre is within ``sigma_translation_per_m`` and the heading
+        error within the covariance model's yaw std (what ``/odom`` claims); WARN beyond;
+        STALE until a pose has been graded (no truth near the odometry stamps).
+        """
+        g = self.grader.latest
+        values = [
+            ("ungraded", str(self.grader.ungraded)),
+            ("truth_refused", str(self.grader.refused)),
+        ]
+        if g is None:
+            level, message = (
+                DiagnosticStatus.STALE,
+                "no odometry pose graded yet (no ground truth near it)",
+            )
+        else:
+            values = g.as_pairs() + values
+            c = self.covariance
+            yaw_std = c.sigma_yaw_per_m * g.distance_m + c.sigma_yaw_per_rad * self.odometry.turned
+            within = not (g.drift_per_m > c.sigma_translation_per_m) and abs(
+                g.heading_error_rad
+            ) <= max(yaw_std, 1e-9)
+            level = DiagnosticStatus.OK if within else DiagnosticStatus.WARN
+            message = (
+                f"drift {100 * g.drift_per_m:.3g} % of {g.distance_m:.3g} m, heading error "
+                f"{math.degrees(g.heading_error_rad):.3g} deg since the last reset"
+            )
+            if not within:
+                message += " (beyond the covariance's claim)"
+        return DiagnosticStatus(
+            level=level,
+            name=f"{self.get_name()}: grading",
+            message=message,
+            hardware_id=self.odometry.params.robot,
+            values=[KeyValue(key=k, value=v) for k, v in values],
+        )
+
+    def _on_truth(self, msg: PoseStamped) -> None:
+        p, o = msg.pose.position, msg.pose.orientation
+        yaw = math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
+        try:
+            self.grader.add_truth(_stamp_ns(msg.header.stamp), p.x, p.y, yaw)
+        except OdometryError as exc:
+            self.get_logger().warning(
+                f"ground truth ignored: {exc}", throttle_duration_sec=self.warn_period_s
+            )
 
     def _imu_rotation(self, stamp_ns: int) -> np.ndarray | None:
         if self.imu is None:
@@ -297,6 +380,8 @@ class VirtualChassisOdomNode(Node):
         """Clear every state: pose, stamps, chassis tracking, held joints, IMU samples."""
         self.input.reset()
         self._restart()
+        if self.grader is not None:
+            self.grader.reset()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.reset_state()
@@ -316,6 +401,8 @@ _TOPICS = [
     ("/odom (pub)", "nav_msgs/msg/Odometry", "one per accepted joint state; RELIABLE"),
     ("/diagnostics (pub)", "diagnostic_msgs/msg/DiagnosticArray", "input status"),
     ("imu_topic (sub)", "sensor_msgs/msg/Imu", "optional root-link IMU; BEST_EFFORT"),
+    ("truth_topic (sub)", "geometry_msgs/msg/PoseStamped", "optional ground truth; BEST_EFFORT"),
+    ("~/grading (pub)", "diagnostic_msgs/msg/DiagnosticStatus", "live drift, with truth_topic"),
 ]
 _SERVICES = [("~/reset", "std_srvs/srv/Trigger", "clear pose, stamps and held joints")]
 

@@ -601,6 +601,8 @@ VARIANTS: tuple[Variant, ...] = (
 #: A variant with more fitted parameters replaces a simpler one only if its training error
 #: is lower by more than this fraction (a guard against fitting the training trials' noise).
 DEFAULT_MARGIN = 0.05
+# Errors closer than this are a tie whatever their ratio (both fit exactly, e.g. 1e-16 vs 1e-17).
+_TIE = 1e-9
 
 
 def select_per_gait(
@@ -614,7 +616,8 @@ def select_per_gait(
     Only ``train_error`` (the mean eq. 20 error of the training trials at each variant's
     tuned parameters) decides: the held-out trials never do. Going through ``results`` in
     order of ``complexity`` (fitted parameters; default: the given order), a variant replaces
-    the current choice only if its training error is below ``(1 - margin)`` times it. The
+    the current choice only if its training error is below ``(1 - margin)`` times it (and by
+    more than 1e-9: two exact fits are a tie). The
     held-out rows (Tables 3 and 4) are copied from the chosen variants.
 
     Returns
@@ -634,7 +637,7 @@ def select_per_gait(
         for n in order:
             r = results[n]
             err = r.train_error.get(key, math.inf)
-            if key not in pick or err < (1.0 - margin) * pick[key].train_error[key]:
+            if key not in pick or err < (1.0 - margin) * pick[key].train_error[key] - _TIE:
                 pick[key] = r
     gaits_of = {r.trial: r.gait for r in results[0].specific}
     specific = [
