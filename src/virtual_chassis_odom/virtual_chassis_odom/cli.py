@@ -17,6 +17,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,9 @@ from virtual_chassis_odom.tuning import (
     DEFAULT_DELTAS,
     DEFAULT_MARGIN,
     DEFAULT_TAUS,
+    FRICTION_DELTAS,
+    FRICTION_RATIOS,
+    FRICTION_TAUS,
     VARIANTS,
     evaluate_trials,
     format_summary_table,
@@ -234,8 +238,26 @@ def tune_main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--train", nargs="+", required=True, help="training trial bags")
     parser.add_argument("--test", nargs="+", required=True, help="held-out trial bags")
-    parser.add_argument("--taus", type=float, nargs="+", default=list(DEFAULT_TAUS), help="m")
-    parser.add_argument("--deltas", type=float, nargs="+", default=list(DEFAULT_DELTAS))
+    parser.add_argument(
+        "--taus",
+        type=float,
+        nargs="+",
+        help=f"tau grid, m, for every variant (default {list(DEFAULT_TAUS)}; the friction "
+        f"variants {list(FRICTION_TAUS)})",
+    )
+    parser.add_argument(
+        "--deltas",
+        type=float,
+        nargs="+",
+        help=f"delta grid for every variant (default {list(DEFAULT_DELTAS)}; the friction "
+        f"variants {list(FRICTION_DELTAS)})",
+    )
+    parser.add_argument(
+        "--friction-ratios",
+        type=float,
+        nargs="+",
+        help=f"friction ratios k searched (default {list(FRICTION_RATIOS)})",
+    )
     parser.add_argument(
         "--variants",
         nargs="+",
@@ -278,13 +300,23 @@ def tune_main(argv: Sequence[str] | None = None) -> int:
         test_bags = _read(args.test, args, params, pose_topic, config, imu_topic)
         train = [b.trial for b in train_bags]
         test = [b.trial for b in test_bags]
-        variants = [v for v in VARIANTS if v.label in args.variants]
+        variants = []
+        for v in VARIANTS:
+            if v.label not in args.variants:
+                continue
+            if args.taus is not None:
+                v = replace(v, taus=None)
+            if args.deltas is not None:
+                v = replace(v, deltas=None)
+            if args.friction_ratios is not None and v.friction_ratios:
+                v = replace(v, friction_ratios=tuple(args.friction_ratios))
+            variants.append(v)
         report = tune_variants(
             train,
             test,
             params,
-            args.taus,
-            args.deltas,
+            DEFAULT_TAUS if args.taus is None else args.taus,
+            DEFAULT_DELTAS if args.deltas is None else args.deltas,
             variants=variants,
             margin=args.margin,
             progress=None if args.quiet else progress,
