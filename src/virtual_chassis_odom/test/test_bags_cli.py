@@ -283,3 +283,72 @@ def test_dropped_samples_are_counted_on_stdout_with_the_reason(tmp_path, capsys)
     assert "(out_of_limits)" in line and "5 outside the ground truth time span" in line
     dropped = json.loads(out.read_text())["dropped_joint_states"]["sidewind_02"]
     assert dropped == {"future_stamp": 1, "out_of_limits": 1, "outside_truth": 5}
+
+
+def test_imu_in_a_bag_is_matched_as_the_node_matches_it(tmp_path) -> None:
+    """A bag with sensor_msgs/Imu: read_trial finds the topic, gives each joint state the
+    IMU orientation at its stamp, and NaN where the IMU is silent (a 0.2 s gap); the offline
+    replay then equals the online model fed the same rotations (None in the gap), which is
+    what the node does, and ``evaluate --params-file`` with imu_topic set uses them."""
+    from scipy.spatial.transform import Rotation
+
+    from virtual_chassis_odom import VirtualChassisOdometry
+    from virtual_chassis_odom.bags import AUTO
+    from virtual_chassis_odom.config import DEFAULTS, write_params_file
+
+    n = 200
+    q = sidewinding(np.linspace(0, 2 * np.pi, n))
+    stamps = 1_000_000_000 + np.arange(n, dtype=np.int64) * 20_000_000
+    yaw = np.linspace(0, 1.0, n)  # the root link turns by 1 rad, whatever the joints say
+    quats = Rotation.from_euler("z", yaw[:, None]).as_quat()
+    gap = (np.arange(n) >= 80) & (np.arange(n) < 90)  # 10 samples, 0.2 s > imu_max_age_s
+    write_trial_bag(
+        tmp_path / "sidewind_imu",
+        stamps,
+        NAMES,
+        q,
+        odometry_from_joint_trajectory(q),
+        imu_quats_xyzw=quats[~gap],
+        imu_stamps_ns=stamps[~gap],
+    )
+    trial = read_trial(tmp_path / "sidewind_imu", NAMES, imu_topic=AUTO).trial
+    assert trial.imu_rotations.shape == (n, 3, 3)
+    missing = ~np.isfinite(trial.imu_rotations).all(axis=(1, 2))
+    # the first 40 ms of the gap take the last sample before it (within imu_max_age_s 0.05 s;
+    # the one after the gap is not recorded yet when they are), the rest have none
+    want = gap.copy()
+    want[80:82] = False
+    np.testing.assert_array_equal(missing, want)
+    np.testing.assert_allclose(
+        trial.imu_rotations[~gap], Rotation.from_quat(quats[~gap]).as_matrix(), atol=1e-12
+    )
+    np.testing.assert_allclose(trial.imu_rotations[80:82], trial.imu_rotations[[79, 79]])
+    offline = odometry_from_joint_trajectory(q, imu_rotations=trial.imu_rotations)
+    odo = VirtualChassisOdometry()
+    online = np.array(
+        [
+            odo.update(q[k], int(stamps[k]), None if missing[k] else trial.imu_rotations[k])
+            for k in range(n)
+        ]
+    )
+    np.testing.assert_allclose(online, offline, atol=1e-9)
+    assert offline[-1, 2] != pytest.approx(odometry_from_joint_trajectory(q)[-1, 2], abs=0.05)
+    params = write_params_file(tmp_path / "imu.yaml", {**DEFAULTS, "imu_topic": "/imu"})
+    out = tmp_path / "imu.json"
+    rc = main(
+        [
+            "evaluate",
+            str(tmp_path / "sidewind_imu"),
+            "--params-file",
+            str(params),
+            *("--json", str(out), "--no-plots", "--no-evo"),
+        ]
+    )
+    assert rc == 0
+    data = json.loads(out.read_text())
+    assert data["imu_topic"] == "/imu"
+    truth = odometry_from_joint_trajectory(q)
+    theta_true = truth[-1, 2] - truth[0, 2]
+    assert data["trials"][0]["eps_theta"] == pytest.approx(
+        (theta_true - offline[-1, 2]) / np.pi, abs=1e-9
+    )
