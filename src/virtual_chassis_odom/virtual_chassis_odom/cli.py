@@ -353,9 +353,10 @@ def tune_main(argv: Sequence[str] | None = None) -> int:
     if not args.no_plots:
         args.out_dir.mkdir(parents=True, exist_ok=True)
         print(f"heatmap: {plot_heatmap(report.paper, args.out_dir / 'tune_heatmap.png')}")
-        if "all" in chosen.grid_errors:
-            heat = plot_heatmap(chosen, args.out_dir / "tune_heatmap_chosen.png")
-            print(f"heatmap (chosen, general): {heat}")
+        general_variant = report.variants.get(chosen.chosen.get("all", ""))
+        if general_variant is not None:  # its own grid (the friction variants' is coarser)
+            heat = plot_heatmap(general_variant, args.out_dir / "tune_heatmap_chosen.png")
+            print(f"heatmap (chosen, general: {general_variant.label}): {heat}")
         paper_paths = plot_paths(report.paper.general, test, args.out_dir / "tune_paths_paper.png")
         print(f"paths (paper's model, general): {paper_paths}")
         chosen_paths = plot_paths(chosen.specific, test, args.out_dir / "tune_paths.png")

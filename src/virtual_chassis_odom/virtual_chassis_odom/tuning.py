@@ -627,7 +627,8 @@ def select_per_gait(
     -------
     TuningResult
         ``params`` / ``best`` / ``slips`` / ``train_error`` of the chosen variants,
-        ``chosen`` their labels, ``grid_errors`` the chosen variants' grids.
+        ``chosen`` their labels, ``grid_errors`` the chosen variants' grids (each on its
+        variant's own (τ, δ) grid: plot a variant's result, not this one).
     """
     if not results:
         raise OdometryError("select_per_gait needs at least one tuning result")
