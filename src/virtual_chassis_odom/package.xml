@@ -14,7 +14,9 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>articulated_common</exec_depend>
   <exec_depend>articulated_description</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>urdfdom_py</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
@@ -24,6 +26,7 @@
   <exec_depend>python3-evo-pip</exec_depend>
 
   <test_depend>builtin_interfaces</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-mujoco-pip</test_depend>
