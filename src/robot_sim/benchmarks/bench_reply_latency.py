@@ -16,8 +16,10 @@ ROBOTIS' SDK, in this process, sync-reads Present Position of the quadruped's ei
 A sync read of eight XL-320 takes about 4.2 ms here even when nothing is late: their default
 Return Delay Time is 250 x 2 us, and the emulator honours it. The figures are the time from
 the request to the last reply (median, 99th percentile, largest) and how many reads took
-longer than 25 ms (the simulated quadruped stack's driver timeout) and than 35 ms (the SDK's
-own timeout for this packet, which a read that long would have failed). The SDK waits up to
+longer than 8.3 ms (what the robot's parameter file, ``packet_timeout_ms: 4.0``, allows
+beyond the return delays and transfer), 25 ms (the twins' parameter file
+``config/quadruped_sim.yaml``) and 35 ms (the SDK's own timeout for this packet, which a read
+that long would have failed). The SDK waits up to
 about 0.5 s here, so that late replies are measured instead of lost. Compare with
 ``tools/host_stalls.py`` (which ``make bench`` prints first): where the bare emulator is late
 too, the machine, not the twin, delays the replies.
@@ -46,7 +48,9 @@ from robot_sim.twin_process import TwinProcess
 PRESENT_POSITION, GOAL_POSITION, TORQUE_ENABLE = 37, 30, 24  # XL-320 (e-manual)
 AX_GOAL_POSITION, AX_TORQUE_ENABLE = 30, 24  # AX-12A (e-manual)
 RATE_HZ = 50.0
-THRESHOLDS_MS = (25.0, 35.0)
+# 8.3 ms: the eight replies' return delays and transfer (4.3 ms) plus the shipped configs'
+# 4 ms packet timeout (config/quadruped.yaml); 25 ms: config/quadruped_sim.yaml; 35 ms: the SDK's.
+THRESHOLDS_MS = (8.3, 25.0, 35.0)
 
 
 class Client:
@@ -126,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"{'server':44s} {'median':>6s} {'p99':>6s} {'max':>7s}  "
-        f"{'>25ms':>6s}  {'>35ms':>6s}  fails"
+        + "  ".join(f"{f'>{t:g}ms':>6s}" for t in THRESHOLDS_MS)
+        + "  fails"
     )
     with tempfile.TemporaryDirectory() as tmp:
         link = Path(tmp) / "tty_bus"

@@ -63,6 +63,7 @@ class TwinConfig:
     natnet_version: str = "4.1"
     natnet_rate_hz: float = 120.0
     natnet_multicast: bool = True
+    natnet_multicast_group: str = "239.255.42.99"
     natnet_command_port: int = 1510
     natnet_data_port: int = 1511
     body_name: str = "snake16"
@@ -141,6 +142,7 @@ class Twin:
             version=self.config.natnet_version,
             rate_hz=self.config.natnet_rate_hz,
             multicast=self.config.natnet_multicast,
+            multicast_group=self.config.natnet_multicast_group,
             local_address="127.0.0.1",
             command_port=self.config.natnet_command_port,
             data_port=self.config.natnet_data_port,

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import time
 from dataclasses import asdict, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,7 +30,7 @@ import numpy as np
 from robot_sim.errors import SimError
 from robot_sim.twin import ROBOTS, SnakeTwin, Twin, TwinConfig
 
-__all__ = ["TwinProcess", "make_twin", "main"]
+__all__ = ["TwinProcess", "launch_command", "make_twin", "main"]
 
 _ABOUT = {
     "snake16": "MuJoCo on a lab floor; 16 AX-12A, Protocol 1.0, ids 1-16",
@@ -212,15 +213,58 @@ class TwinProcess:
         self.stop()
 
 
+def launch_command(twin: Twin) -> str:
+    """The ``ros2 launch`` command that connects the robot's stack to this running twin.
+
+    Its pty link, NatNet ports and multicast group as launch arguments, and ``sim:=true`` (the
+    driver's ``config/<robot>_sim.yaml``: packet timeout for emulated servos).
+    """
+    c = twin.config
+    args = [
+        "ros2",
+        "launch",
+        "robot_sim",
+        f"{c.robot}_robot.launch.xml",
+        "sim:=true",
+        f"port:={twin.port_name}",
+        "server_address:=127.0.0.1",
+        "local_address:=127.0.0.1",
+        f"multicast:={'true' if c.natnet_multicast else 'false'}",
+        f"multicast_group:={c.natnet_multicast_group}",
+        f"command_port:={twin.natnet.command_port}",
+        f"data_port:={twin.natnet.data_port}",
+        f"rigid_body:={c.body_name}",
+    ]
+    return " ".join(args)
+
+
+def _raise_keyboard_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``robot_sim_twin``: run a robot's twin in the foreground until Ctrl-C."""
+    """``robot_sim_twin``: run a robot's twin in the foreground until Ctrl-C (or SIGTERM)."""
     parser = argparse.ArgumentParser(
-        description="Run a simulated robot: servos on a pty, NatNet motion capture."
+        prog="robot_sim_twin",
+        description="Run a simulated robot: servos on a pty, NatNet motion capture. Prints "
+        "(and writes to --command-file) the `ros2 launch` command that connects the stack to it.",
     )
     parser.add_argument("--robot", choices=ROBOTS, default="snake16")
     parser.add_argument("--port-link", help="serial device symlink (default per robot)")
     parser.add_argument("--natnet-version", default=TwinConfig().natnet_version)
     parser.add_argument("--unicast", action="store_true", help="NatNet unicast (default multicast)")
+    parser.add_argument(
+        "--command-port", type=int, help="NatNet command port (default per robot; 0 = any free)"
+    )
+    parser.add_argument("--data-port", type=int, help="NatNet data port (default per robot)")
+    parser.add_argument(
+        "--multicast-group", default=TwinConfig().natnet_multicast_group, help="NatNet group"
+    )
+    parser.add_argument(
+        "--command-file",
+        help="where to write the launch command (default: <robot>.launch_command beside the "
+        "port link, e.g. /tmp/robot_sim/snake16.launch_command)",
+    )
     parser.add_argument("--rate", type=float, default=1.0, help="real-time factor (1 = real time)")
     parser.add_argument("--serve", metavar="CONFIG_JSON", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -232,22 +276,40 @@ def main(argv: list[str] | None = None) -> int:
     changes: dict[str, Any] = {
         "natnet_version": args.natnet_version,
         "natnet_multicast": not args.unicast,
+        "natnet_multicast_group": args.multicast_group,
         "real_time_factor": args.rate,
     }
     if args.port_link:
         changes["port_link"] = args.port_link
+    if args.command_port is not None:
+        changes["natnet_command_port"] = args.command_port
+    if args.data_port is not None:
+        changes["natnet_data_port"] = args.data_port
     config = TwinConfig.for_robot(args.robot, **changes)
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # as Ctrl-C
     twin = make_twin(config)
     if twin.switch_interval_s:
         sys.setswitchinterval(twin.switch_interval_s)
-    twin.start()
-    print(f"{twin.label} running: servos on {twin.port_name} ({_ABOUT[config.robot]}),")
-    print(
-        f"NatNet {config.natnet_version} on 127.0.0.1 ports {config.natnet_command_port}/"
-        f"{config.natnet_data_port}, rigid body {config.body_name!r}; Ctrl-C stops."
+    command_file = Path(
+        args.command_file or Path(config.port_link).parent / f"{config.robot}.launch_command"
     )
-    print("settings: " + ", ".join(f"{k}={v}" for k, v in asdict(config).items()))
     try:
+        twin.start()
+        command = launch_command(twin)
+        command_file.parent.mkdir(parents=True, exist_ok=True)
+        command_file.write_text(command + "\n")
+        print(
+            f"{twin.label} running: servos on {twin.port_name} -> {twin.bus.pty_name} "
+            f"({_ABOUT[config.robot]}),"
+        )
+        group = config.natnet_multicast_group
+        mode = f"multicast {group}" if config.natnet_multicast else "unicast"
+        print(
+            f"NatNet {config.natnet_version} on 127.0.0.1 ports {twin.natnet.command_port}/"
+            f"{twin.natnet.data_port} ({mode}), rigid body {config.body_name!r}; Ctrl-C stops."
+        )
+        print("settings: " + ", ".join(f"{k}={v}" for k, v in asdict(config).items()))
+        print(f"connect the stack (also in {command_file}):\n  {command}", flush=True)
         while True:
             time.sleep(5.0)
             p = twin.pacer
@@ -259,7 +321,14 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         twin.stop()
+        with contextlib.suppress(OSError):
+            command_file.unlink()
+        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    print(f"{twin.label} stopped", flush=True)
     return 0
 
 

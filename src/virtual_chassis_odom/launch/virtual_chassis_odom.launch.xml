@@ -1,9 +1,13 @@
-<!-- Odometry node with the package's parameters for a robot: ros2 launch virtual_chassis_odom
-     virtual_chassis_odom.launch.xml robot:=snake16 (needs a full ROS install with launch). -->
+<!-- The virtual-chassis odometry with the robot's parameter file:
+       ros2 launch virtual_chassis_odom virtual_chassis_odom.launch.xml robot:=snake16 -->
 <launch>
-  <arg name="robot" default="snake16" />
+  <arg name="robot" default="snake16" description="robot (snake16 or quadruped); picks config/ROBOT.yaml"/>
+  <arg name="params_file" default="$(find-pkg-share virtual_chassis_odom)/config/$(var robot).yaml"
+       description="odometry parameter file (default: the package's config/ROBOT.yaml)"/>
+  <arg name="use_sim_time" default="false" description="take time from /clock instead of the system clock"/>
   <node pkg="virtual_chassis_odom" exec="virtual_chassis_odom_node" name="virtual_chassis_odom"
         args="--config $(var robot)" output="screen">
-    <param from="$(find-pkg-share virtual_chassis_odom)/config/$(var robot).yaml" />
+    <param from="$(var params_file)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)"/>
   </node>
 </launch>

@@ -1,0 +1,22 @@
+# The snake16's twin (robot_sim): config/snake16.yaml with the two values that differ, for
+# emulated servos. Picked by the launch files' sim:=true (or params_file:=<this file>).
+# packet_timeout_ms: the twin's replies come late on a VM that stalls for tens of ms
+# (tools/host_stalls.py) and while the quadruped twin's RFT holds the interpreter
+# (src/robot_sim/benchmarks/bench_reply_latency.py); real servos answer within their
+# return delay, so the robot's file keeps 4 ms. A test (test/test_launch_files.py) keeps
+# every other value equal to the robot's file.
+dynamixel_driver:
+  ros__parameters:
+    robot: snake16
+    servo_map_port: main
+    port: /tmp/robot_sim/ttyDXL_snake16   # the twin's pty link (robot_sim_twin --port-link)
+    baud_rate: 1000000
+    control_rate_hz: 40.0
+    torque_on_start: true
+    torque_off_on_shutdown: true
+    packet_timeout_ms: 25.0   # robot: 4.0 (see above)
+    stale_after: 3
+    probe_interval_s: 1.0
+    reopen_interval_s: 0.5
+    diagnostics_rate_hz: 1.0
+    reject_out_of_limits: true
