@@ -148,6 +148,10 @@ def run(
     # no longer log or publish while it stops its hardware.
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    # A process started in the background by a non-interactive shell (or by a launch started
+    # so) inherits SIGINT ignored, and Python then leaves it ignored: Ctrl-C / the launch's
+    # SIGINT would do nothing. Take it explicitly.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     node = None
     code = 0
     try:

@@ -286,7 +286,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.data_port is not None:
         changes["natnet_data_port"] = args.data_port
     config = TwinConfig.for_robot(args.robot, **changes)
-    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # as Ctrl-C
+    # SIGTERM as Ctrl-C; SIGINT explicitly too: a process started in the background by a
+    # non-interactive shell inherits SIGINT ignored, and Python then keeps it ignored.
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     twin = make_twin(config)
     if twin.switch_interval_s:
         sys.setswitchinterval(twin.switch_interval_s)
