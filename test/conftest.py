@@ -78,18 +78,33 @@ class Ros2:
     def run(
         self, *args: str, domain: int, timeout: float = 30.0
     ) -> subprocess.CompletedProcess[str]:
-        """``ros2 ARGS``; its exit code, stdout and stderr (pytest.fail if it hangs)."""
+        """``ros2 ARGS``; its exit code, stdout and stderr.
+
+        A verb that hangs is stopped with its whole process group (``ros2 run`` starts the
+        executable as a child of its own), and the test fails saying so.
+        """
+        proc = subprocess.Popen(
+            [self.exe, *args],
+            env=self.env(domain),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,
+        )
         try:
-            return subprocess.run(
-                [self.exe, *args],
-                env=self.env(domain),
-                capture_output=True,
-                text=True,
-                timeout=timeout,
-                stdin=subprocess.DEVNULL,
+            out, err = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                out, err = proc.communicate(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                out, err = proc.communicate()
+            pytest.fail(
+                f"`ros2 {' '.join(args)}` did not end within {timeout} s:\n{(out + err)[-3000:]}"
             )
-        except subprocess.TimeoutExpired as exc:
-            pytest.fail(f"`ros2 {' '.join(args)}` did not end within {timeout} s: {exc.stdout!r}")
+        return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
     def popen(self, *args: str, domain: int, log: Path | None = None) -> subprocess.Popen:
         """``ros2 ARGS`` in the background, in its own process group (output to ``log``)."""

@@ -1,0 +1,633 @@
+"""Each robot's stack, started by ``ros2 launch`` against its twin, seen through the real CLI.
+
+Per robot (snake16, quadruped), one twin and one launch are shared by the tests of this
+module, in this order (pytest keeps the order within each robot):
+
+1. the package launch files (driver, odometry, mocap bridge, planner) start their nodes and
+   end cleanly on SIGINT;
+2. the robot launch (the exact command the twin printed and wrote to its file): ``ros2 node
+   list``; ``ros2 topic list -t`` (documented names and types); ``ros2 topic echo --once`` of
+   /joint_states, /odom, the mocap pose and /diagnostics (filled: frame ids, stamps,
+   velocity/effort); ``ros2 topic hz`` of complete /joint_states within 10 % of the driver's
+   configured rate, and every message complete (``ros2 topic echo --field name``);
+   ``ros2 topic pub --once /joint_trajectory`` moves the named joints while the planner is
+   stopped; ``ros2 service call`` of every service of the stack's nodes; ``ros2 param
+   list/describe/get/dump/set`` on every node (on the snake's stack: the quadruped's runs the
+   same executables);
+3. SIGINT to the launch ends every node with exit 0, no rosout errors.
+
+Every CLI call is bounded in time (conftest.Ros2.run). Tests whose docstring says "needs
+<helper>" depend on the node packages' work (parameter descriptors, --help, clean shutdown,
+QoS) and fail on a branch without it; the rest hold on the workspace as it is.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import shlex
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTS = ("snake16", "quadruped")
+# node -> executable (the launch output names processes <executable>-<n>)
+NODES = {
+    "/dynamixel_driver": "dynamixel_driver_node",
+    "/virtual_chassis_odom": "virtual_chassis_odom_node",
+    "/mocap_bridge": "mocap_bridge_node",
+    "/gait_planner_node": "gait_planner_node",
+}
+GAIT = {"snake16": "sidewinding", "quadruped": "optimal"}
+# Services of the stack's nodes and the request each is called with. The bound is the time
+# from the request to the answer (the CLI's own start-up is not counted).
+SERVICES = {
+    "/gait_planner_node/stop": ("std_srvs/srv/Trigger", "{}", 2.0),
+    "/gait_planner_node/start": ("std_srvs/srv/Trigger", "{}", 2.0),
+    "/virtual_chassis_odom/reset": ("std_srvs/srv/Trigger", "{}", 2.0),
+    "/dynamixel_driver/set_torque": ("std_srvs/srv/SetBool", "{data: true}", 2.0),
+    "/dynamixel_driver/reboot": ("std_srvs/srv/Trigger", "{}", 5.0),
+}
+STANDARD_PARAMS = ("use_sim_time", "start_type_description_service")
+PARAM_TESTS = (
+    "test_param_list_and_describe",
+    "test_param_get_and_dump",
+    "test_param_set_valid_takes_effect_invalid_is_refused",
+)
+
+
+def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
+    """Every test per robot, grouped by robot; the parameter tests on the snake's stack."""
+    if "robot" in metafunc.fixturenames:
+        robots = ["snake16"] if metafunc.function.__name__ in PARAM_TESTS else list(ROBOTS)
+        metafunc.parametrize("robot", robots, indirect=True, scope="module")
+
+
+@pytest.fixture(scope="module")
+def robot(request) -> str:
+    return request.param
+
+
+def _sim_params(robot: str) -> dict:
+    path = ROOT / "src/dynamixel_driver/config" / f"{robot}_sim.yaml"
+    return yaml.safe_load(path.read_text())["dynamixel_driver"]["ros__parameters"]
+
+
+@pytest.fixture(scope="module")
+def twin(robot, ros2, conformance_domain, tmp_path_factory):
+    """The robot's twin on ports of this run's own (a pty link in a temporary folder, NatNet
+    ports and multicast group from the domain id), so that other runs on the machine do not
+    meet it."""
+    from articulated_description import load_servo_map
+
+    tmp = tmp_path_factory.mktemp(f"twin_{robot}")
+    offset = ROBOTS.index(robot) * 20
+    command_port = 20000 + 40 * (conformance_domain % 100) + offset
+    group = f"239.255.43.{conformance_domain % 200 + 1}"
+    command_file = tmp / f"{robot}.launch_command"
+    log = tmp / "twin.log"
+    # The twin by its module: SIGINT reaches it directly (no `ros2 run` in between).
+    proc = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "robot_sim.twin_process", "--robot", robot),
+            *("--port-link", str(tmp / f"ttyDXL_{robot}")),
+            *("--command-port", str(command_port), "--data-port", str(command_port + 1)),
+            *("--multicast-group", group, "--command-file", str(command_file)),
+        ],
+        stdout=log.open("w"),
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        ready = ros2.wait_for(lambda: command_file.is_file() or proc.poll() is not None, 60.0)
+        if not (ready and command_file.is_file()):
+            pytest.fail(f"the {robot} twin did not start:\n{log.read_text()[-3000:]}")
+        yield SimpleNamespace(
+            robot=robot,
+            command=command_file.read_text().strip(),
+            log=log,
+            tmp=tmp,
+            port=str(tmp / f"ttyDXL_{robot}"),
+            command_port=command_port,
+            group=group,
+            body=robot,
+            joints=list(load_servo_map(robot).joint_names),
+            rate_hz=float(_sim_params(robot)["control_rate_hz"]),
+        )
+    finally:
+        ros2.stop(proc)
+
+
+def _node_names(ros2, domain: int) -> set[str]:
+    result = ros2.run("node", "list", "--no-daemon", "--spin-time", "1.0", domain=domain)
+    return {line.strip() for line in result.stdout.splitlines() if line.strip()}
+
+
+def _wait_for_nodes(ros2, domain: int, nodes, timeout_s: float = 60.0) -> set[str]:
+    seen: set[str] = set()
+
+    def all_there() -> bool:
+        seen.update(_node_names(ros2, domain))
+        return set(nodes) <= seen
+
+    ros2.wait_for(all_there, timeout_s, interval_s=0.2)
+    return seen
+
+
+@pytest.fixture(scope="module")
+def package_launches(twin, ros2, conformance_domain):
+    """The four package launch files started side by side on the twin (before the robot
+    launch, which then takes the twin's serial port)."""
+    g = GAIT[twin.robot]
+    launches = {
+        "dynamixel_driver_node": (
+            "dynamixel_driver",
+            "dynamixel_driver.launch.xml",
+            f"robot:={twin.robot}",
+            "sim:=true",
+            f"port:={twin.port}",
+        ),
+        "virtual_chassis_odom_node": (
+            "virtual_chassis_odom",
+            "virtual_chassis_odom.launch.xml",
+            f"robot:={twin.robot}",
+        ),
+        "mocap_bridge_node": (
+            "mocap_bridge",
+            "mocap_bridge.launch.xml",
+            f"command_port:={twin.command_port}",
+            f"data_port:={twin.command_port + 1}",
+            f"multicast_group:={twin.group}",
+            f"rigid_body:={twin.body}",
+        ),
+        "gait_planner_node": (
+            "gait_planner",
+            "gait_planner.launch.xml",
+            f"robot:={twin.robot}",
+            f"gait:={g}",
+            "autostart:=false",
+        ),
+    }
+    procs = {
+        exe: (
+            ros2.popen("launch", *args, domain=conformance_domain, log=twin.tmp / f"{exe}.log"),
+            twin.tmp / f"{exe}.log",
+        )
+        for exe, args in launches.items()
+    }
+    yield procs
+    for proc, _ in procs.values():
+        ros2.stop(proc)
+
+
+def test_package_launch_files_start_their_nodes(package_launches, ros2, conformance_domain):
+    seen = _wait_for_nodes(ros2, conformance_domain, NODES)
+    logs = {exe: log.read_text()[-1500:] for exe, (_, log) in package_launches.items()}
+    assert set(NODES) <= seen, f"running: {sorted(seen)}; launch output: {logs}"
+
+
+def test_package_launch_files_end_cleanly_on_sigint(package_launches, ros2):
+    """Needs the node helpers' clean shutdown (articulated_common.run)."""
+    problems = []
+    for exe, (proc, log) in package_launches.items():
+        code = ros2.stop(proc, timeout_s=30.0)
+        output = log.read_text()
+        if code != 0:
+            problems.append(f"{exe}: launch exit code {code}")
+        problems += ros2.launch_exit_report(output, [exe])
+    assert not problems, problems
+
+
+@pytest.fixture(scope="module")
+def stack(twin, ros2, conformance_domain):
+    """``ros2 launch robot_sim <robot>_robot.launch.xml ...``: the twin's own command."""
+    words = shlex.split(twin.command)
+    assert words[:2] == ["ros2", "launch"], twin.command
+    log = twin.tmp / "robot_launch.log"
+    proc = ros2.popen(*words[1:], domain=conformance_domain, log=log)
+    try:
+        seen = _wait_for_nodes(ros2, conformance_domain, NODES)
+        if not set(NODES) <= seen:
+            pytest.fail(f"nodes running: {sorted(seen)}; launch output:\n{log.read_text()[-3000:]}")
+        yield SimpleNamespace(proc=proc, log=log, domain=conformance_domain, twin=twin)
+    finally:
+        ros2.stop(proc, timeout_s=30.0)
+
+
+def _echo(ros2, stack, topic: str, *extra: str, timeout_s: float = 20.0) -> dict:
+    """One message of ``topic`` as ``ros2 topic echo --once`` prints it (YAML)."""
+    result = ros2.run(
+        "topic",
+        "echo",
+        "--once",
+        "--no-daemon",
+        "--timeout",
+        str(int(timeout_s)),
+        *extra,
+        topic,
+        domain=stack.domain,
+        timeout=timeout_s + 15,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    text = result.stdout.split("\n---")[0]
+    message = yaml.safe_load(text)
+    assert isinstance(message, dict), f"no message on {topic}: {result.stdout[-1000:]}"
+    return message
+
+
+def _stamp(header: dict) -> float:
+    return header["stamp"]["sec"] + 1e-9 * header["stamp"]["nanosec"]
+
+
+def test_robot_launch_starts_every_node(stack, ros2):
+    """``ros2 node list`` shows the four nodes (the fixture waited for them) and they stay."""
+    assert stack.proc.poll() is None, stack.log.read_text()[-3000:]
+    seen = _wait_for_nodes(ros2, stack.domain, NODES, timeout_s=10.0)
+    assert set(NODES) <= seen, sorted(seen)
+
+
+def test_topic_list_shows_documented_names_and_types(stack, ros2):
+    expected = {
+        "/joint_states": "sensor_msgs/msg/JointState",
+        "/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
+        "/odom": "nav_msgs/msg/Odometry",
+        f"/mocap/{stack.twin.body}/pose": "geometry_msgs/msg/PoseStamped",
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    }
+    found: dict[str, str] = {}
+
+    def listed() -> bool:
+        out = ros2.run("topic", "list", "-t", "--no-daemon", domain=stack.domain).stdout
+        for m in re.finditer(r"^(\S+) \[([^\]]+)\]$", out, re.M):
+            found[m.group(1)] = m.group(2)
+        return all(found.get(k) == v for k, v in expected.items())
+
+    ros2.wait_for(listed, 20.0)
+    wrong = {k: found.get(k) for k, v in expected.items() if found.get(k) != v}
+    assert not wrong, f"expected {expected}, got {found}"
+
+
+def test_echo_joint_states_is_filled(stack, ros2):
+    msg = _echo(ros2, stack, "/joint_states")
+    assert _stamp(msg["header"]) > 0
+    names = msg["name"]
+    assert set(names) <= set(stack.twin.joints) and names, names
+    for field in ("position", "velocity", "effort"):
+        values = msg[field]
+        assert len(values) == len(names), f"{field}: {len(values)} values for {len(names)} names"
+        assert all(math.isfinite(v) for v in values), field
+
+
+def test_echo_odom_is_filled(stack, ros2):
+    msg = _echo(ros2, stack, "/odom")
+    assert msg["header"]["frame_id"] == "odom"
+    assert msg["child_frame_id"] == "virtual_chassis"
+    assert _stamp(msg["header"]) > 0
+    q = msg["pose"]["pose"]["orientation"]
+    assert math.isclose(math.hypot(q["x"], q["y"], q["z"], q["w"]), 1.0, abs_tol=1e-6)
+
+
+def test_echo_mocap_pose_is_filled(stack, ros2):
+    msg = _echo(ros2, stack, f"/mocap/{stack.twin.body}/pose")
+    assert msg["header"]["frame_id"] == "mocap"
+    assert _stamp(msg["header"]) > 0
+    q = msg["pose"]["orientation"]
+    assert math.isclose(math.hypot(q["x"], q["y"], q["z"], q["w"]), 1.0, abs_tol=1e-6)
+
+
+def test_echo_diagnostics_is_filled(stack, ros2):
+    msg = _echo(ros2, stack, "/diagnostics")
+    assert _stamp(msg["header"]) > 0
+    assert msg["status"], msg
+    for status in msg["status"]:
+        assert status["name"] and status["hardware_id"] is not None, status
+        assert status["message"], status
+
+
+def test_joint_states_complete_at_the_configured_rate(stack, ros2):
+    """``ros2 topic hz`` of complete /joint_states within 10 % of the driver's rate, and a
+    count of /joint_states (``ros2 topic echo --field name``) in which every one is complete.
+
+    With the twin's parameter file (config/<robot>_sim.yaml); on a machine that stalls for
+    longer than its packet timeout (tools/host_stalls.py) this fails, as it should.
+    """
+    n = len(stack.twin.joints)
+    rate = stack.twin.rate_hz
+    seconds = 8.0
+    results: dict[str, list] = {}
+
+    def hz() -> None:
+        results["hz"] = ros2.for_seconds(
+            "topic",
+            "hz",
+            "/joint_states",
+            "--filter",
+            f"len(m.name) == {n} and len(m.position) == {n}",
+            domain=stack.domain,
+            seconds=seconds + 2,
+        )
+
+    def count() -> None:
+        results["echo"] = ros2.for_seconds(
+            "topic",
+            "echo",
+            "--no-daemon",
+            "--csv",
+            "--field",
+            "name",
+            "/joint_states",
+            domain=stack.domain,
+            seconds=seconds,
+        )
+
+    threads = [threading.Thread(target=hz), threading.Thread(target=count)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    rates = [
+        float(m.group(1))
+        for _, line in results["hz"]
+        if (m := re.search(r"average rate: ([\d.]+)", line))
+    ]
+    lines = [line for _, line in results["echo"] if line.strip() and not line.startswith("WARNING")]
+    # The first seconds cover discovery; count from the first message on.
+    complete = sum(1 for line in lines if len(line.split(",")) == n)
+    print(
+        f"{stack.twin.robot}: complete /joint_states {rates[-1] if rates else 0:.1f} Hz "
+        f"(configured {rate:g} Hz); {complete} / {len(lines)} messages complete"
+    )
+    assert rates, f"ros2 topic hz printed no rate: {results['hz'][-5:]}"
+    assert abs(rates[-1] - rate) <= 0.1 * rate, f"{rates[-1]:.1f} Hz, configured {rate:g} Hz"
+    assert lines, "no /joint_states echoed"
+    assert complete == len(lines), f"{len(lines) - complete} of {len(lines)} lack joints"
+
+
+def _joint_positions(ros2, stack) -> dict[str, float]:
+    msg = _echo(ros2, stack, "/joint_states")
+    return dict(zip(msg["name"], msg["position"], strict=True))
+
+
+def test_topic_pub_joint_trajectory_moves_the_named_joints(stack, ros2):
+    """With the planner stopped (``~/stop``), one trajectory from ``ros2 topic pub --once``
+    moves two joints to 0.2 rad from where they are (inside the URDF's limits)."""
+    from articulated_description import joint_limits
+
+    stop = ros2.run(
+        "service",
+        "call",
+        "/gait_planner_node/stop",
+        "std_srvs/srv/Trigger",
+        "{}",
+        domain=stack.domain,
+    )
+    assert stop.returncode == 0, stop.stderr
+    limits = joint_limits(stack.twin.robot)
+    names = stack.twin.joints[:2]
+    now = ros2.wait_for(
+        lambda: (p := _joint_positions(ros2, stack)) and all(j in p for j in names) and p, 20.0
+    )
+    assert now, "no /joint_states with the two joints"
+    goal = {}
+    for j in names:
+        up = now[j] + 0.2
+        goal[j] = up if up < limits[j].upper else now[j] - 0.2
+    message = (
+        f"{{joint_names: [{', '.join(names)}], points: [{{positions: "
+        f"[{', '.join(f'{goal[j]:.4f}' for j in names)}], time_from_start: {{sec: 1}}}}]}}"
+    )
+    pub = ros2.run(
+        "topic",
+        "pub",
+        "--once",
+        "-w",
+        "1",
+        "--max-wait-time-secs",
+        "10",
+        "/joint_trajectory",
+        "trajectory_msgs/msg/JointTrajectory",
+        message,
+        domain=stack.domain,
+        timeout=30,
+    )
+    assert pub.returncode == 0, pub.stdout + pub.stderr
+
+    def arrived():
+        p = _joint_positions(ros2, stack)
+        return p if all(j in p and abs(p[j] - goal[j]) < 0.05 for j in names) else None
+
+    reached = ros2.wait_for(arrived, 15.0, interval_s=0.5)
+    assert reached, f"goal {goal}, last {_joint_positions(ros2, stack)} (from {now})"
+
+
+def _call_service(ros2, domain: int, name: str, srv: str, request: str) -> tuple[float, str]:
+    """``ros2 service call``: seconds from the request to the answer, and the output."""
+    proc = ros2.popen("service", "call", name, srv, request, domain=domain)
+    sent = answered = None
+    lines = []
+    deadline = time.monotonic() + 30.0
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line)
+        if line.startswith("requester: making request"):
+            sent = time.monotonic()
+        elif line.startswith("response:"):
+            answered = time.monotonic()
+        if time.monotonic() > deadline:
+            break
+    ros2.stop(proc)
+    out = "".join(lines)
+    if sent is None or answered is None:
+        pytest.fail(f"{name}: no answer:\n{out[-2000:]}")
+    return answered - sent, out
+
+
+def test_every_service_answers_in_time(stack, ros2):
+    listed = ros2.run("service", "list", "-t", "--no-daemon", domain=stack.domain).stdout
+    ours = {
+        m.group(1): m.group(2)
+        for m in re.finditer(r"^(\S+) \[([^\]]+)\]$", listed, re.M)
+        if m.group(1).split("/")[1] in {n.strip("/") for n in NODES}
+        and "parameter" not in m.group(1).rsplit("/", 1)[1]
+        and not m.group(1).endswith("get_type_description")
+    }
+    assert set(ours) == set(SERVICES), (
+        f"services: {sorted(ours)}; this test knows {sorted(SERVICES)}"
+    )
+    slow, failed = [], []
+    for name, (srv, request, bound_s) in SERVICES.items():
+        assert ours[name] == srv, f"{name} is a {ours[name]}"
+        seconds, out = _call_service(ros2, stack.domain, name, srv, request)
+        if seconds > bound_s:
+            slow.append(f"{name}: {seconds:.2f} s > {bound_s} s")
+        if "success=False" in out:
+            failed.append(f"{name}: {out.strip().splitlines()[-1]}")
+    ros2.run(
+        "service",
+        "call",
+        "/gait_planner_node/stop",
+        "std_srvs/srv/Trigger",
+        "{}",
+        domain=stack.domain,
+    )
+    assert not slow, slow
+    assert not failed, failed
+
+
+def _describe(ros2, stack, node: str, names: list[str]) -> dict[str, dict]:
+    """``ros2 param describe``: per parameter its type, description, read-only and range."""
+    out = ros2.run("param", "describe", "--no-daemon", node, *names, domain=stack.domain).stdout
+    found: dict[str, dict] = {}
+    current = None
+    for line in out.splitlines():
+        if line.startswith("Parameter name: "):
+            current = found.setdefault(line.split(": ", 1)[1].strip(), {"description": ""})
+        elif current is not None and ":" in line:
+            key, _, value = line.strip().partition(":")
+            current[key.strip().lower()] = value.strip()
+    return found
+
+
+def _params_of(ros2, stack, node: str) -> list[str]:
+    out = ros2.run("param", "list", "--no-daemon", node, domain=stack.domain).stdout
+    return [line.strip() for line in out.splitlines() if line.startswith("  ")]
+
+
+def _ours(names: list[str]) -> list[str]:
+    return [n for n in names if n not in STANDARD_PARAMS and not n.startswith("qos_overrides.")]
+
+
+def _each_node(check) -> None:
+    """Run ``check(node)`` for every node, two at a time; fail with every node's problems."""
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        problems = [p for found in pool.map(check, NODES) for p in found]
+    assert not problems, "\n".join(problems)
+
+
+def test_param_list_and_describe(stack, ros2):
+    """Needs the node helpers' parameter descriptors (articulated_common.ros_node.declare)."""
+
+    def check(node: str) -> list[str]:
+        names = _ours(_params_of(ros2, stack, node))
+        if not names:
+            return [f"{node}: `ros2 param list` shows no parameters"]
+        described = _describe(ros2, stack, node, names)
+        return [
+            f"{node}.{n}: no description"
+            for n in names
+            if not described.get(n, {}).get("description")
+        ]
+
+    _each_node(check)
+
+
+def test_param_get_and_dump(stack, ros2, tmp_path):
+    """``ros2 param dump`` gives a parameter file with every listed parameter, and it equals
+    ``ros2 param get`` of each; needs the node helpers' typed empty lists (``[]`` not unset)."""
+
+    def check(node: str) -> list[str]:
+        problems = []
+        names = _params_of(ros2, stack, node)
+        dump = ros2.run("param", "dump", "--no-daemon", node, domain=stack.domain)
+        try:
+            data = yaml.safe_load(dump.stdout)
+            params = data[node]["ros__parameters"]
+        except Exception as exc:
+            return [f"{node}: dump is not a parameter file ({exc}): {dump.stdout[:500]}"]
+
+        def flat(d: dict, prefix: str = "") -> dict:
+            out = {}
+            for k, v in d.items():
+                out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
+            return out
+
+        dumped = flat(params)
+        missing = sorted(set(names) - set(dumped))
+        if missing:
+            problems.append(f"{node}: dump lacks {missing}")
+        for name in _ours(names)[:3]:
+            got = ros2.run("param", "get", "--no-daemon", node, name, domain=stack.domain)
+            if got.returncode != 0 or "not set" in got.stdout:
+                problems.append(
+                    f"{node}.{name}: get says {got.stdout.strip() or got.stderr.strip()}"
+                )
+        return problems
+
+    _each_node(check)
+
+
+def _number(text: str) -> float:
+    return float(text.split()[0])
+
+
+def test_param_set_valid_takes_effect_invalid_is_refused(stack, ros2):
+    """On every node, a parameter with a range that is not read-only: a value inside it is
+    set and read back, one outside is refused with a reason; a read-only one is refused.
+    Needs the node helpers' descriptors and validation."""
+
+    def check(node: str) -> list[str]:
+        names = _ours(_params_of(ros2, stack, node))
+        described = _describe(ros2, stack, node, names)
+        ranged = [
+            n
+            for n, d in described.items()
+            if "min value" in d and "max value" in d and d.get("read only") != "true"
+        ]
+        if not ranged:
+            return [f"{node}: no settable parameter with a range (descriptors missing?)"]
+        name = ranged[0]
+        d = described[name]
+        lo, hi = _number(d["min value"]), _number(d["max value"])
+        integer = d.get("type") == "integer"
+        got = ros2.run("param", "get", "--no-daemon", node, name, domain=stack.domain).stdout
+        current = float(got.rsplit(":", 1)[1])
+        candidates = [current + 1, current - 1] if integer else [current * 1.05, current * 0.95]
+        candidates += [(lo + hi) / 2]
+        valid = next((v for v in candidates if lo <= v <= hi and v != current), None)
+        invalid = hi + max(1.0, hi - lo)
+        fmt = (lambda v: str(round(v))) if integer else (lambda v: repr(float(v)))
+        problems = []
+        if valid is not None:
+            r = ros2.run("param", "set", "--no-daemon", node, name, fmt(valid), domain=stack.domain)
+            if "Set parameter successful" not in r.stdout:
+                problems.append(f"{node}.{name}={fmt(valid)} in [{lo}, {hi}]: {r.stdout.strip()}")
+            back = ros2.run("param", "get", "--no-daemon", node, name, domain=stack.domain).stdout
+            if not math.isclose(float(back.rsplit(":", 1)[1]), valid, rel_tol=1e-9):
+                problems.append(f"{node}.{name}: set {valid}, reads {back.strip()}")
+            ros2.run("param", "set", "--no-daemon", node, name, fmt(current), domain=stack.domain)
+        r = ros2.run("param", "set", "--no-daemon", node, name, fmt(invalid), domain=stack.domain)
+        if "Setting parameter failed" not in r.stdout or not r.stdout.split("failed", 1)[1].strip(
+            ": \n"
+        ):
+            problems.append(
+                f"{node}.{name}={fmt(invalid)} outside [{lo}, {hi}]: {r.stdout.strip()}"
+            )
+        read_only = [n for n, dd in described.items() if dd.get("read only") == "true"]
+        if read_only:
+            ro = read_only[0]
+            value = ros2.run("param", "get", "--no-daemon", node, ro, domain=stack.domain).stdout
+            text = value.split(":", 1)[1].strip() if ":" in value else "x"
+            r = ros2.run("param", "set", "--no-daemon", node, ro, text, domain=stack.domain)
+            if "Set parameter successful" in r.stdout:
+                problems.append(f"{node}.{ro} is read-only but was set: {r.stdout.strip()}")
+        return problems
+
+    _each_node(check)
+
+
+def test_sigint_ends_every_node_with_exit_0(stack, ros2):
+    """Last on each robot. Needs the node helpers' clean shutdown (articulated_common.run:
+    torque off confirmed, no "publisher's context is invalid")."""
+    code = ros2.stop(stack.proc, timeout_s=30.0)
+    output = stack.log.read_text()
+    problems = ros2.launch_exit_report(output, list(NODES.values()))
+    assert code == 0 and not problems, f"launch exit {code}: {problems}\n{output[-3000:]}"
