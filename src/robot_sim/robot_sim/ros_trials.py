@@ -151,11 +151,16 @@ class TrialRunner:
         return future.result()
 
     def wait_for_stack(self, timeout_s: float = 60.0) -> None:
-        """Until every recorded topic has messages and the services are up."""
+        """Until every recorded topic but /joint_trajectory has messages and the services are up.
+
+        A stopped planner publishes nothing, so /joint_trajectory is not waited for; its
+        services answer once it is up.
+        """
         end = time.monotonic() + timeout_s
-        while not all(n > 0 for n in self.counts.values()):
+        waiting = [t for t in self.counts if t != "/joint_trajectory"]
+        while not all(self.counts[t] > 0 for t in waiting):
             if time.monotonic() > end:
-                silent = [t for t, n in self.counts.items() if n == 0]
+                silent = [t for t in waiting if self.counts[t] == 0]
                 raise SimError(f"no messages on {', '.join(silent)} after {timeout_s} s")
             self.executor.spin_once(timeout_sec=0.02)
         for client in (self._start, self._stop, self._params, self._reset_odom):
