@@ -47,6 +47,13 @@ def _ament_prefix_path() -> str:
     return current
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default. A test run started in the
+    background by a non-interactive shell inherits SIGINT ignored, and so would every
+    process it starts: `ros2 launch` and the nodes would then not stop on Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def find_ros2() -> str | None:
     """The ``ros2`` executable: PATH first, then the venv's bin (``make test`` installs it)."""
     found = shutil.which("ros2")
@@ -91,6 +98,7 @@ class Ros2:
             stdin=subprocess.DEVNULL,
             text=True,
             start_new_session=True,
+            preexec_fn=_default_sigint,
         )
         try:
             out, err = proc.communicate(timeout=timeout)
@@ -117,6 +125,7 @@ class Ros2:
             stdin=subprocess.DEVNULL,
             text=True,
             start_new_session=True,
+            preexec_fn=_default_sigint,
         )
 
     def for_seconds(self, *args: str, domain: int, seconds: float) -> list[tuple[float, str]]:
@@ -139,6 +148,8 @@ class Ros2:
         return lines
 
     # The helpers below are reached through the fixture (test modules cannot import this file).
+    default_sigint = staticmethod(_default_sigint)
+
     @staticmethod
     def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> int:
         return stop_process(proc, timeout_s)
