@@ -1,10 +1,10 @@
 """Start the stack's nodes as separate processes, as a launch file would.
 
-This machine's PyPI ROS 2 has no ``launch``; the nodes are started from their installed
-executables (``install/<pkg>/lib/<pkg>/<exe>``, what ``ros2 run`` finds) with their
-packages' parameter files and overrides, each logging to a file. The same nodes and
-parameter files are named in ``robot_sim/launch/snake_sim.launch.xml`` for robots with a
-full ROS 2 install.
+The demo starts the nodes from their installed executables (``install/<pkg>/lib/<pkg>/<exe>``,
+what ``ros2 run`` finds) with their packages' parameter files and overrides, each logging to
+a file of its own, so that it needs no ``ros2 launch``. The same nodes and parameter files
+(the driver's ``config/<robot>_sim.yaml`` on the twins) are what
+``ros2 launch robot_sim <robot>_robot.launch.xml sim:=true`` starts.
 """
 
 from __future__ import annotations
@@ -105,11 +105,12 @@ class Stack:
         self.stop()
 
 
-# The driver's packet timeout in the simulated stacks (its YAML's 4 ms is for real servos).
-# Emulated replies come late on a VM that stalls (tools/host_stalls.py) and, by a few ms more,
-# while the quadruped twin's RFT solve holds its interpreter (bench_reply_latency.py); real
-# servos answer within their return delay. 25 ms keeps the feedback nearly complete.
-SIM_PACKET_TIMEOUT_MS = 25.0
+# The driver's parameter file on the twins: the robot's (config/<robot>.yaml) but for the
+# port and the packet timeout (25 ms instead of the real servos' 4 ms). Emulated replies come
+# late on a VM that stalls (tools/host_stalls.py) and, by a few ms more, while the quadruped
+# twin's RFT solve holds its interpreter (bench_reply_latency.py); real servos answer within
+# their return delay. test/test_launch_files.py keeps every other value equal to the robot's.
+SIM_DRIVER_PARAMS = "config/{robot}_sim.yaml"
 
 
 def snake_stack(port: str, mocap: dict[str, str] | None = None) -> list[NodeSpec]:
@@ -119,8 +120,8 @@ def snake_stack(port: str, mocap: dict[str, str] | None = None) -> list[NodeSpec
         NodeSpec(
             "dynamixel_driver",
             "dynamixel_driver_node",
-            "config/snake16.yaml",
-            {"port": port, "packet_timeout_ms": str(SIM_PACKET_TIMEOUT_MS)},
+            SIM_DRIVER_PARAMS.format(robot="snake16"),
+            {"port": port},
         ),
         NodeSpec("virtual_chassis_odom", "virtual_chassis_odom_node", "config/snake16.yaml"),
         NodeSpec("mocap_bridge", "mocap_bridge_node", "config/mocap_bridge.yaml", mocap or {}),
@@ -148,9 +149,9 @@ def quadruped_stack(
     planner = {"robot": "quadruped", "gait": "optimal", "autostart": "false"}
     if gait_file:
         planner["gait_file"] = str(gait_file)
-    driver = {"port": port, "packet_timeout_ms": str(SIM_PACKET_TIMEOUT_MS)}
+    driver_params = SIM_DRIVER_PARAMS.format(robot="quadruped")
     return [
-        NodeSpec("dynamixel_driver", "dynamixel_driver_node", "config/quadruped.yaml", driver),
+        NodeSpec("dynamixel_driver", "dynamixel_driver_node", driver_params, {"port": port}),
         NodeSpec(
             "mocap_bridge",
             "mocap_bridge_node",
