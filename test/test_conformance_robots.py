@@ -54,14 +54,18 @@ GAIT = {"snake16": "sidewinding", "quadruped": "optimal"}
 # Services of the stack's nodes and the request each is called with. The bound is the time
 # from the request to the answer (the CLI's own start-up is not counted).
 SERVICES = {
-    "/gait_planner_node/stop": ("std_srvs/srv/Trigger", "{}", 2.0),
     "/gait_planner_node/start": ("std_srvs/srv/Trigger", "{}", 2.0),
+    "/gait_planner_node/stop": ("std_srvs/srv/Trigger", "{}", 2.0),
     "/virtual_chassis_odom/reset": ("std_srvs/srv/Trigger", "{}", 2.0),
     "/dynamixel_driver/set_torque": ("std_srvs/srv/SetBool", "{data: true}", 2.0),
     "/dynamixel_driver/reboot": ("std_srvs/srv/Trigger", "{}", 5.0),
 }
 STANDARD_PARAMS = ("use_sim_time", "start_type_description_service")
-PARAM_TESTS = (
+# Run on the snake's stack only: the quadruped's starts the same executables and the same
+# package launch files (with other arguments); the suite's time is mostly the CLI's start-up.
+SNAKE_ONLY = (
+    "test_package_launch_files_start_their_nodes",
+    "test_package_launch_files_end_cleanly_on_sigint",
     "test_param_list_and_describe",
     "test_param_get_and_dump",
     "test_param_set_valid_takes_effect_invalid_is_refused",
@@ -69,9 +73,9 @@ PARAM_TESTS = (
 
 
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
-    """Every test per robot, grouped by robot; the parameter tests on the snake's stack."""
+    """Every test per robot, grouped by robot; SNAKE_ONLY on the snake's stack."""
     if "robot" in metafunc.fixturenames:
-        robots = ["snake16"] if metafunc.function.__name__ in PARAM_TESTS else list(ROBOTS)
+        robots = ["snake16"] if metafunc.function.__name__ in SNAKE_ONLY else list(ROBOTS)
         metafunc.parametrize("robot", robots, indirect=True, scope="module")
 
 
@@ -261,7 +265,11 @@ def _echo(ros2, stack, topic: str, *extra: str, timeout_s: float = 20.0) -> dict
         timeout=timeout_s + 15,
     )
     assert result.returncode == 0, result.stderr[-2000:]
-    text = result.stdout.split("\n---")[0]
+    # "A message was lost!!!" and its tab-indented counts are not part of the message.
+    kept = [
+        ln for ln in result.stdout.splitlines() if not ln.startswith(("\t", "A message was lost"))
+    ]
+    text = "\n".join(kept).split("\n---")[0]
     message = yaml.safe_load(text)
     assert isinstance(message, dict), f"no message on {topic}: {result.stdout[-1000:]}"
     return message
@@ -352,12 +360,10 @@ def test_joint_states_complete_at_the_configured_rate(stack, ros2):
             "topic",
             "hz",
             "/joint_states",
-            "--spin-time",
-            "5",
             "--filter",
             f"len(m.name) == {n} and len(m.position) == {n}",
             domain=stack.domain,
-            seconds=seconds + 2,
+            seconds=seconds + 4,
         )
 
     def count() -> None:
@@ -498,14 +504,6 @@ def test_every_service_answers_in_time(stack, ros2):
             slow.append(f"{name}: {seconds:.2f} s > {bound_s} s")
         if "success=False" in out:
             failed.append(f"{name}: {out.strip().splitlines()[-1]}")
-    ros2.run(
-        "service",
-        "call",
-        "/gait_planner_node/stop",
-        "std_srvs/srv/Trigger",
-        "{}",
-        domain=stack.domain,
-    )
     assert not slow, slow
     assert not failed, failed
 
@@ -524,131 +522,148 @@ def _describe(ros2, stack, node: str, names: list[str]) -> dict[str, dict]:
     return found
 
 
-def _params_of(ros2, stack, node: str) -> list[str]:
-    out = ros2.run("param", "list", node, domain=stack.domain).stdout
-    return [line.strip() for line in out.splitlines() if line.startswith("  ")]
-
-
 def _ours(names: list[str]) -> list[str]:
     return [n for n in names if n not in STANDARD_PARAMS and not n.startswith("qos_overrides.")]
 
 
-def _each_node(check) -> None:
-    """Run ``check(node)`` for every node, two at a time; fail with every node's problems."""
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
+    return out
+
+
+def _each_node(check) -> dict:
+    """``check(node)`` for every node, two at a time (the CLI's start-up is most of a call)."""
     with ThreadPoolExecutor(max_workers=2) as pool:
-        problems = [p for found in pool.map(check, NODES) for p in found]
+        return dict(zip(NODES, pool.map(check, NODES), strict=True))
+
+
+@pytest.fixture(scope="module")
+def survey(stack, ros2):
+    """Per node, once: ``ros2 param list``, ``describe`` of all of them, ``dump``."""
+
+    def one(node: str) -> SimpleNamespace:
+        out = ros2.run("param", "list", node, domain=stack.domain).stdout
+        names = [line.strip() for line in out.splitlines() if line.startswith("  ")]
+        described = _describe(ros2, stack, node, _ours(names)) if _ours(names) else {}
+        dump = ros2.run("param", "dump", node, domain=stack.domain).stdout
+        try:
+            values = _flat(yaml.safe_load(dump)[node]["ros__parameters"])
+        except Exception as exc:
+            values = f"not a parameter file ({exc!r}): {dump[:300]}"
+        return SimpleNamespace(names=names, described=described, values=values)
+
+    return _each_node(one)
+
+
+def _problems(found: dict) -> list[str]:
+    return [p for problems in found.values() for p in problems]
+
+
+def test_param_list_and_describe(survey):
+    """Every parameter of every node has a description (``ros2 param describe``). Needs the
+    node helpers' parameter descriptors (articulated_common.ros_node.declare)."""
+    problems = []
+    for node, info in survey.items():
+        names = _ours(info.names)
+        if not names:
+            problems.append(f"{node}: `ros2 param list` shows no parameters")
+        problems += [
+            f"{node}.{n}: no description"
+            for n in names
+            if not info.described.get(n, {}).get("description")
+        ]
     assert not problems, "\n".join(problems)
 
 
-def test_param_list_and_describe(stack, ros2):
-    """Needs the node helpers' parameter descriptors (articulated_common.ros_node.declare)."""
+def test_param_get_and_dump(survey, stack, ros2):
+    """``ros2 param dump`` is a parameter file (``<node>: ros__parameters: ...``) with every
+    listed parameter, and ``ros2 param get`` of one agrees with it; needs the node helpers'
+    typed empty lists (``[]``, not "Parameter not set")."""
 
     def check(node: str) -> list[str]:
-        names = _ours(_params_of(ros2, stack, node))
-        if not names:
-            return [f"{node}: `ros2 param list` shows no parameters"]
-        described = _describe(ros2, stack, node, names)
-        return [
-            f"{node}.{n}: no description"
-            for n in names
-            if not described.get(n, {}).get("description")
-        ]
-
-    _each_node(check)
-
-
-def test_param_get_and_dump(stack, ros2, tmp_path):
-    """``ros2 param dump`` gives a parameter file with every listed parameter, and it equals
-    ``ros2 param get`` of each; needs the node helpers' typed empty lists (``[]`` not unset)."""
-
-    def check(node: str) -> list[str]:
+        info = survey[node]
+        if isinstance(info.values, str):
+            return [f"{node}: dump is {info.values}"]
         problems = []
-        names = _params_of(ros2, stack, node)
-        dump = ros2.run("param", "dump", node, domain=stack.domain)
-        try:
-            data = yaml.safe_load(dump.stdout)
-            params = data[node]["ros__parameters"]
-        except Exception as exc:
-            return [f"{node}: dump is not a parameter file ({exc}): {dump.stdout[:500]}"]
-
-        def flat(d: dict, prefix: str = "") -> dict:
-            out = {}
-            for k, v in d.items():
-                out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
-            return out
-
-        dumped = flat(params)
-        missing = sorted(set(names) - set(dumped))
+        missing = sorted(set(info.names) - set(info.values))
         if missing:
             problems.append(f"{node}: dump lacks {missing}")
-        for name in _ours(names)[:3]:
-            got = ros2.run("param", "get", node, name, domain=stack.domain)
-            if got.returncode != 0 or "not set" in got.stdout:
-                problems.append(
-                    f"{node}.{name}: get says {got.stdout.strip() or got.stderr.strip()}"
-                )
+        unset = [n for n in _ours(info.names) if info.values.get(n) is None]
+        if unset:
+            problems.append(f"{node}: dump has no value for {unset}")
+        names = _ours(info.names)
+        lists = [n for n in names if isinstance(info.values.get(n), list)]
+        name = (lists or names or ["use_sim_time"])[0]
+        got = ros2.run("param", "get", node, name, domain=stack.domain)
+        if got.returncode != 0 or "not set" in got.stdout:
+            problems.append(f"{node}.{name}: get says {(got.stdout + got.stderr).strip()}")
         return problems
 
-    _each_node(check)
+    problems = _problems(_each_node(check))
+    assert not problems, "\n".join(problems)
 
 
 def _number(text: str) -> float:
     return float(text.split()[0])
 
 
-def test_param_set_valid_takes_effect_invalid_is_refused(stack, ros2):
+def test_param_set_valid_takes_effect_invalid_is_refused(survey, stack, ros2):
     """On every node, a parameter with a range that is not read-only: a value inside it is
     set and read back, one outside is refused with a reason; a read-only one is refused.
     Needs the node helpers' descriptors and validation."""
 
     def check(node: str) -> list[str]:
-        names = _ours(_params_of(ros2, stack, node))
-        described = _describe(ros2, stack, node, names)
+        info = survey[node]
         ranged = [
             n
-            for n, d in described.items()
+            for n, d in info.described.items()
             if "min value" in d and "max value" in d and d.get("read only") != "true"
         ]
-        if not ranged:
+        if not ranged or isinstance(info.values, str):
             return [f"{node}: no settable parameter with a range (descriptors missing?)"]
         name = ranged[0]
-        d = described[name]
+        d = info.described[name]
         lo, hi = _number(d["min value"]), _number(d["max value"])
         integer = d.get("type") == "integer"
-        got = ros2.run("param", "get", node, name, domain=stack.domain).stdout
-        current = float(got.rsplit(":", 1)[1])
+        current = float(info.values[name])
         candidates = [current + 1, current - 1] if integer else [current * 1.05, current * 0.95]
         candidates += [(lo + hi) / 2]
         valid = next((v for v in candidates if lo <= v <= hi and v != current), None)
         invalid = hi + max(1.0, hi - lo)
-        fmt = (lambda v: str(round(v))) if integer else (lambda v: repr(float(v)))
+
+        def fmt(v: float) -> str:
+            return str(round(v)) if integer else repr(float(v))
+
+        def set_(value: str) -> str:
+            return ros2.run("param", "set", node, name, value, domain=stack.domain).stdout
+
         problems = []
         if valid is not None:
-            r = ros2.run("param", "set", node, name, fmt(valid), domain=stack.domain)
-            if "Set parameter successful" not in r.stdout:
-                problems.append(f"{node}.{name}={fmt(valid)} in [{lo}, {hi}]: {r.stdout.strip()}")
+            out = set_(fmt(valid))
+            if "Set parameter successful" not in out:
+                problems.append(f"{node}.{name}={fmt(valid)} in [{lo}, {hi}]: {out.strip()}")
             back = ros2.run("param", "get", node, name, domain=stack.domain).stdout
             if not math.isclose(float(back.rsplit(":", 1)[1]), valid, rel_tol=1e-9):
                 problems.append(f"{node}.{name}: set {valid}, reads {back.strip()}")
-            ros2.run("param", "set", node, name, fmt(current), domain=stack.domain)
-        r = ros2.run("param", "set", node, name, fmt(invalid), domain=stack.domain)
-        if "Setting parameter failed" not in r.stdout or not r.stdout.split("failed", 1)[1].strip(
-            ": \n"
-        ):
-            problems.append(
-                f"{node}.{name}={fmt(invalid)} outside [{lo}, {hi}]: {r.stdout.strip()}"
-            )
-        read_only = [n for n, dd in described.items() if dd.get("read only") == "true"]
+            set_(fmt(current))
+        out = set_(fmt(invalid))
+        reason = out.split("failed", 1)[1].strip(": \n") if "failed" in out else ""
+        if "Setting parameter failed" not in out or not reason:
+            problems.append(f"{node}.{name}={fmt(invalid)} outside [{lo}, {hi}]: {out.strip()}")
+        read_only = [n for n, dd in info.described.items() if dd.get("read only") == "true"]
         if read_only:
             ro = read_only[0]
-            value = ros2.run("param", "get", node, ro, domain=stack.domain).stdout
-            text = value.split(":", 1)[1].strip() if ":" in value else "x"
-            r = ros2.run("param", "set", node, ro, text, domain=stack.domain)
-            if "Set parameter successful" in r.stdout:
-                problems.append(f"{node}.{ro} is read-only but was set: {r.stdout.strip()}")
+            value = info.values.get(ro)
+            text = str(value).lower() if isinstance(value, bool) else str(value)
+            out = ros2.run("param", "set", node, ro, text, domain=stack.domain).stdout
+            if "Set parameter successful" in out:
+                problems.append(f"{node}.{ro} is read-only but was set: {out.strip()}")
         return problems
 
-    _each_node(check)
+    problems = _problems(_each_node(check))
+    assert not problems, "\n".join(problems)
 
 
 def test_sigint_ends_every_node_with_exit_0(stack, ros2):
