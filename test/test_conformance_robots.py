@@ -59,6 +59,7 @@ SERVICES = {
     "/virtual_chassis_odom/reset": ("std_srvs/srv/Trigger", "{}", 2.0),
     "/dynamixel_driver/set_torque": ("std_srvs/srv/SetBool", "{data: true}", 2.0),
     "/dynamixel_driver/reboot": ("std_srvs/srv/Trigger", "{}", 5.0),
+    "/dynamixel_driver/reboot_all": ("std_srvs/srv/Trigger", "{}", 5.0),
 }
 STANDARD_PARAMS = ("use_sim_time", "start_type_description_service")
 # Run on the snake's stack only: the quadruped's starts the same executables and the same

@@ -60,6 +60,12 @@ DEFAULT_FROM_FILE = {
     "data_port": ("mocap_bridge", "mocap_bridge.yaml", "mocap_bridge", "data_port"),
     "record_path": ("mocap_bridge", "mocap_bridge.yaml", "mocap_bridge", "record_path"),
 }
+# The same for the package launch files' own arguments (launch file -> argument -> source).
+PACKAGE_DEFAULTS = {
+    "virtual_chassis_odom.launch.xml": {
+        "imu_topic": ("virtual_chassis_odom", "snake16.yaml", "virtual_chassis_odom", "imu_topic")
+    },
+}
 # What a twin's driver parameter file may change from the robot's, and why (in the files).
 SIM_ONLY = {"port", "packet_timeout_ms"}
 
@@ -148,6 +154,14 @@ def test_robot_launch_defaults_are_the_robots(robot) -> None:
         for arg, default in _declared(ROOT / "src" / pkg / "launch" / launch).items():
             if arg in declared and arg in DEFAULT_FROM_FILE:
                 assert default == declared[arg], f"{launch} and {robot}'s disagree on {arg}"
+
+
+def test_package_launch_defaults_are_the_parameter_files() -> None:
+    for launch, args in PACKAGE_DEFAULTS.items():
+        pkg = launch.split(".")[0]
+        declared = _declared(ROOT / "src" / pkg / "launch" / launch)
+        for arg, (package, name, node, param) in args.items():
+            assert declared[arg] == str(_params(package, name, node)[param]), (launch, arg)
 
 
 @pytest.mark.parametrize("robot", sorted(ROBOT_LAUNCH))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,12 +48,23 @@ class NodeSpec:
 class NodeProcess:
     """A running node; stopped with SIGINT (the node's own shutdown path), then SIGKILL."""
 
-    def __init__(self, spec: NodeSpec, log_dir: Path, env: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        spec: NodeSpec,
+        log_dir: Path,
+        env: dict[str, str] | None = None,
+        prefix: Sequence[str] = (),
+    ) -> None:
+        """``env``: the node's environment (default this process's); ``prefix`` goes before
+        its command (e.g. ``["ip", "netns", "exec", "robot"]``)."""
         self.spec = spec
         self.log_path = log_dir / f"{spec.executable}.log"
         self._log = self.log_path.open("w")
         self.proc = subprocess.Popen(
-            spec.command(), stdout=self._log, stderr=subprocess.STDOUT, env=env or dict(os.environ)
+            [*prefix, *spec.command()],
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env or dict(os.environ),
         )
 
     def alive(self) -> bool:
@@ -73,15 +85,24 @@ class NodeProcess:
 class Stack:
     """Several nodes started together and stopped in reverse order."""
 
-    def __init__(self, specs: list[NodeSpec], log_dir: Path) -> None:
+    def __init__(
+        self,
+        specs: list[NodeSpec],
+        log_dir: Path,
+        env: dict[str, str] | None = None,
+        prefix: Sequence[str] = (),
+    ) -> None:
+        """``env`` and ``prefix``: given to every node (:class:`NodeProcess`)."""
         self.specs = specs
         self.log_dir = Path(log_dir)
+        self.env = env
+        self.prefix = tuple(prefix)
         self.nodes: list[NodeProcess] = []
 
     def start(self) -> Stack:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         for spec in self.specs:
-            self.nodes.append(NodeProcess(spec, self.log_dir))
+            self.nodes.append(NodeProcess(spec, self.log_dir, self.env, self.prefix))
         return self
 
     def check(self) -> None:

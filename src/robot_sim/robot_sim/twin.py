@@ -64,6 +64,8 @@ class TwinConfig:
     natnet_rate_hz: float = 120.0
     natnet_multicast: bool = True
     natnet_multicast_group: str = "239.255.42.99"
+    #: the NatNet emulator's interface (Motive's Local Interface)
+    natnet_local_address: str = "127.0.0.1"
     natnet_command_port: int = 1510
     natnet_data_port: int = 1511
     body_name: str = "snake16"
@@ -143,7 +145,7 @@ class Twin:
             rate_hz=self.config.natnet_rate_hz,
             multicast=self.config.natnet_multicast,
             multicast_group=self.config.natnet_multicast_group,
-            local_address="127.0.0.1",
+            local_address=self.config.natnet_local_address,
             command_port=self.config.natnet_command_port,
             data_port=self.config.natnet_data_port,
         )

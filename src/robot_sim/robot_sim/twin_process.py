@@ -21,6 +21,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
@@ -120,8 +121,12 @@ class TwinProcess:
         config: TwinConfig | None = None,
         start_timeout_s: float = 30.0,
         log_path: str | None = None,
+        command_prefix: Sequence[str] = (),
     ) -> None:
+        """``command_prefix`` goes before the child's command (e.g. ``["ip", "netns", "exec",
+        "motive"]`` to run the twin in another network namespace)."""
         self.config = config or TwinConfig()
+        self.command_prefix = list(command_prefix)
         self.start_timeout_s = start_timeout_s
         self.log_path = log_path
         self._proc: subprocess.Popen | None = None
@@ -131,6 +136,7 @@ class TwinProcess:
         log = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL  # noqa: SIM115
         self._proc = subprocess.Popen(
             [
+                *self.command_prefix,
                 sys.executable,
                 "-m",
                 "robot_sim.twin_process",
@@ -227,7 +233,7 @@ def launch_command(twin: Twin) -> str:
         f"{c.robot}_robot.launch.xml",
         "sim:=true",
         f"port:={twin.port_name}",
-        "server_address:=127.0.0.1",
+        f"server_address:={c.natnet_local_address}",
         "local_address:=127.0.0.1",
         f"multicast:={'true' if c.natnet_multicast else 'false'}",
         f"multicast_group:={c.natnet_multicast_group}",
@@ -261,6 +267,11 @@ def main(argv: list[str] | None = None) -> int:
         "--multicast-group", default=TwinConfig().natnet_multicast_group, help="NatNet group"
     )
     parser.add_argument(
+        "--natnet-address",
+        default=TwinConfig().natnet_local_address,
+        help="interface the NatNet emulator serves on (Motive's Local Interface)",
+    )
+    parser.add_argument(
         "--command-file",
         help="where to write the launch command (default: <robot>.launch_command beside the "
         "port link, e.g. /tmp/robot_sim/snake16.launch_command)",
@@ -277,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         "natnet_version": args.natnet_version,
         "natnet_multicast": not args.unicast,
         "natnet_multicast_group": args.multicast_group,
+        "natnet_local_address": args.natnet_address,
         "real_time_factor": args.rate,
     }
     if args.port_link:
@@ -308,7 +320,8 @@ def main(argv: list[str] | None = None) -> int:
         group = config.natnet_multicast_group
         mode = f"multicast {group}" if config.natnet_multicast else "unicast"
         print(
-            f"NatNet {config.natnet_version} on 127.0.0.1 ports {twin.natnet.command_port}/"
+            f"NatNet {config.natnet_version} on {config.natnet_local_address} ports "
+            f"{twin.natnet.command_port}/"
             f"{twin.natnet.data_port} ({mode}), rigid body {config.body_name!r}; Ctrl-C stops."
         )
         print("settings: " + ", ".join(f"{k}={v}" for k, v in asdict(config).items()))
