@@ -346,7 +346,8 @@ def test_echo_diagnostics_is_filled(stack, ros2):
 
 def test_joint_states_complete_at_the_configured_rate(stack, ros2):
     """``ros2 topic hz`` of complete /joint_states within 10 % of the driver's rate, and a
-    count of /joint_states (``ros2 topic echo --field name``) in which every one is complete.
+    count of /joint_states (``ros2 topic echo --no-arr``: one ``name: '<sequence type:
+    string, length: N>'`` line per message) in which every one is complete.
 
     With the twin's parameter file (config/<robot>_sim.yaml); on a machine that stalls for
     longer than its packet timeout (tools/host_stalls.py) this fails, as it should.
@@ -371,9 +372,7 @@ def test_joint_states_complete_at_the_configured_rate(stack, ros2):
         results["echo"] = ros2.for_seconds(
             "topic",
             "echo",
-            "--csv",
-            "--field",
-            "name",
+            "--no-arr",
             "/joint_states",
             "sensor_msgs/msg/JointState",
             domain=stack.domain,
@@ -390,9 +389,13 @@ def test_joint_states_complete_at_the_configured_rate(stack, ros2):
         for _, line in results["hz"]
         if (m := re.search(r"average rate: ([\d.]+)", line))
     ]
-    lines = [line for _, line in results["echo"] if line.strip() and not line.startswith("WARNING")]
-    # The first seconds cover discovery; count from the first message on.
-    complete = sum(1 for line in lines if len(line.split(",")) == n)
+    sizes = [
+        int(m.group(1))
+        for _, line in results["echo"]
+        if (m := re.match(r"name: '<sequence type: string, length: (\d+)>'", line))
+    ]
+    complete = sum(1 for size in sizes if size == n)
+    lines = sizes
     print(
         f"{stack.twin.robot}: complete /joint_states {rates[-1] if rates else 0:.1f} Hz "
         f"(configured {rate:g} Hz); {complete} / {len(lines)} messages complete"
