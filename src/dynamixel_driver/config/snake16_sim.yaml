@@ -20,3 +20,10 @@ dynamixel_driver:
     reopen_interval_s: 0.5
     diagnostics_rate_hz: 1.0
     reject_out_of_limits: true
+    late_trajectory_s: 1.0      # ended at most this long before it arrived: go to its last point
+    velocity_scale: 1.0         # of each joint's limit: min(URDF velocity, servo no-load speed)
+    acceleration_limit_rad_s2: 0.0  # 0 = none (the servos have no acceleration control)
+    status_interval_s: 0.1      # one servo's status read per interval, round robin
+    on_servo_alarm: hold        # continue | hold | torque_off (README "Safety")
+    command_timeout_s: 0.0      # 0 = off; the planner holds between gaits, so off by default
+    command_timeout_action: hold  # hold | torque_off
