@@ -640,8 +640,10 @@ def test_param_set_valid_takes_effect_invalid_is_refused(survey, stack, ros2):
         def fmt(v: float) -> str:
             return str(round(v)) if integer else repr(float(v))
 
-        def set_(value: str) -> str:
-            return ros2.run("param", "set", node, name, value, domain=stack.domain).stdout
+        def set_(value: str, param: str = name) -> str:
+            # A refusal comes on stderr ("Setting parameter failed: <reason>"), with exit 1.
+            r = ros2.run("param", "set", node, param, value, domain=stack.domain)
+            return r.stdout + r.stderr
 
         problems = []
         if valid is not None:
@@ -661,7 +663,7 @@ def test_param_set_valid_takes_effect_invalid_is_refused(survey, stack, ros2):
             ro = read_only[0]
             value = info.values.get(ro)
             text = str(value).lower() if isinstance(value, bool) else str(value)
-            out = ros2.run("param", "set", node, ro, text, domain=stack.domain).stdout
+            out = set_(text, ro)
             if "Set parameter successful" in out:
                 problems.append(f"{node}.{ro} is read-only but was set: {out.strip()}")
         return problems
