@@ -66,7 +66,8 @@ def short_topics(counts: dict[str, int], duration_s: float) -> list[str]:
 def run_trial(runner, twin: TwinProcess, spec: TrialSpec, bag: Path) -> RecordedGait:
     """One trial on the running stack, recorded to ``bag``.
 
-    The planner, stopped, holds the trial's first shape; the robot is put back at the start
+    The planner, stopped, is given the trial's gait and phase and moves the robot once to its
+    first shape (a ramp from the measured pose); the robot is put back at the start
     in that shape (the twin's reset, standing in for the experimenter's hands); the
     odometry is zeroed; recording starts with the robot at rest (``TRIAL_LEAD_S``); the
     planner runs the gait for the trial's duration and stops.
