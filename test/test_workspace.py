@@ -53,6 +53,7 @@ MSG_PACKAGES = {
     "std_srvs",
     "builtin_interfaces",
     "rcl_interfaces",
+    "rosgraph_msgs",
 }
 
 
