@@ -1,0 +1,336 @@
+"""Two machines, as in a lab, on one machine: a sidewinding trial across network namespaces.
+
+Hosts (``tools/netns_testbed.py``; namespaces made and removed here, on a private /24 that
+exists only inside them, with no route out):
+
+- ``robot``: the robot's computer: driver (the servo line: the twin's pseudo-terminal, a
+  serial cable and not the network), odometry, gait planner;
+- ``motive``: the motion-capture PC: the twin's NatNet emulator serving on this host's
+  address (the twin process is the physical world: servos and markers);
+- ``lab``: the PC that records: mocap bridge (``server_address`` = motive,
+  ``local_address`` = lab, multicast joined on it, or unicast), the experimenter with the
+  trial recorder (``tools/two_hosts_trial.py``), and ``evaluate``.
+
+DDS between robot and lab by ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (multicast
+discovery) or by ``ROS_STATIC_PEERS`` alone (``LOCALHOST`` range: no multicast). Fast DDS's
+shared-memory transport is switched off (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``): on one
+machine it would carry the data through /dev/shm past the test network; two real computers
+cannot use it anyway. The test checks that the data crossed the veth links (byte counters).
+
+The reference is the same trial on one host, started as ``make demo`` does
+(``robot_sim.stack``, loopback, ``LOCALHOST``). The same trial spec runs on both set-ups and
+``evaluate`` must give the same errors within ``TOLERANCE`` (why that tolerance: below).
+
+Needs root and ``ip netns``; skipped with the reason elsewhere, never under ``CI=true``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import select
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TOOLS = ROOT / "tools"
+sys.path.insert(0, str(TOOLS))
+
+import bag_clocks  # noqa: E402
+import netns_testbed  # noqa: E402
+
+TRIAL_TOOL = TOOLS / "two_hosts_trial.py"
+PRELOAD_SRC = TOOLS / "clock_offset_preload.c"
+GAIT_S = 3.0  # gait time of the trial (s), as test_whole_stack.py's
+# The robot's clock in the offset case: 1.5 s ahead of the lab's. Less than the trial, so the
+# joint states and the truth still overlap and `evaluate` runs, silently on mismatched data.
+ROBOT_AHEAD_NS = 1_500_000_000
+
+# Same trial on two set-ups: what may differ. Errors of eq. 17-20 as `evaluate` prints them
+# (r in %, phi and theta in degrees) and APE/RPE in metres. The twin is not deterministic run
+# to run: it paces MuJoCo against the wall clock and takes the driver's goals when they
+# arrive, so two runs of one trial on ONE host already differ. Measured on this machine
+# (python -m pytest test/test_two_hosts.py -s prints both rows): see docs/two_machines.md.
+# The tolerance is set above that run-to-run spread; a clock offset of even 0.1 s moves
+# r_pct by more than it (test_clock_offset... shows 1.5 s).
+TOLERANCE = {"r_pct": 5.0, "phi_deg": 10.0, "theta_deg": 5.0, "ape_rmse_m": 0.02}
+
+
+def _domain_range() -> tuple[int, int]:
+    """This run's domain ids (TEST_ROS_DOMAIN_IDS, as the root conftest.py reads it)."""
+    lo, hi = (int(x) for x in os.environ.get("TEST_ROS_DOMAIN_IDS", "1-100").split("-"))
+    return lo, hi
+
+
+def _why_skip() -> str | None:
+    why = netns_testbed.unavailable()
+    if why and os.environ.get("CI") == "true":
+        pytest.fail(f"CI must run the two-host test, but: {why}")
+    return why
+
+
+pytestmark = [pytest.mark.slow, pytest.mark.dds]
+
+
+def _read_json_line(proc: subprocess.Popen, key: str, timeout_s: float, log: Path) -> dict:
+    """The next JSON line of ``proc`` that has ``key``; fails with its log on a timeout."""
+    end = time.monotonic() + timeout_s
+    assert proc.stdout is not None
+    while True:
+        left = end - time.monotonic()
+        ready, _, _ = select.select([proc.stdout], [], [], max(left, 0.0))
+        line = proc.stdout.readline() if ready else ""
+        if line:
+            with contextlib.suppress(json.JSONDecodeError):
+                data = json.loads(line)
+                if key in data:
+                    return data[key]
+            continue
+        tail = log.read_text()[-3000:] if log.exists() else ""
+        code = proc.poll()
+        raise AssertionError(
+            f"no {key!r} from the experimenter within {timeout_s} s (exit code {code}):\n{tail}"
+        )
+
+
+def _evaluate(cmd_prefix: list[str], bag: Path, out: Path, timeout_s: float = 120.0) -> dict:
+    """``python -m virtual_chassis_odom evaluate BAG --json`` (its own process); the trial row."""
+    cmd = [*cmd_prefix, sys.executable, "-m", "virtual_chassis_odom", "evaluate", str(bag)]
+    cmd += ["--json", str(out), "--no-plots"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+    print(done.stdout)
+    assert done.returncode == 0, f"evaluate failed: {done.stderr}"
+    return json.loads(out.read_text())["trials"][0]
+
+
+def _errors(row: dict) -> dict[str, float]:
+    return {k: float(row[k]) for k in TOLERANCE}
+
+
+def _compare(name: str, row: dict, reference: dict) -> None:
+    a, b = _errors(row), _errors(reference)
+    print(f"{name}: " + ", ".join(f"{k} {a[k]:.3f} (one host {b[k]:.3f})" for k in TOLERANCE))
+    off = {k: (a[k], b[k]) for k in TOLERANCE if abs(a[k] - b[k]) > TOLERANCE[k]}
+    assert not off, f"{name}: errors differ from one host beyond {TOLERANCE}: {off}"
+
+
+def _trial_args(tmp: Path, bag: Path, **extra: str) -> list[str]:
+    args = [sys.executable, str(TRIAL_TOOL), "trial", "--bag", str(bag), "--duration", str(GAIT_S)]
+    args += ["--port-link", str(tmp / "ttyDXL"), "--twin-log", str(tmp / "twin.log")]
+    for k, v in extra.items():
+        args += [f"--{k.replace('_', '-')}", v]
+    return args
+
+
+# ----------------------------------------------------------------------------- one host
+@pytest.fixture(scope="module")
+def one_host(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The reference: the trial on one host as today (robot_sim.stack, loopback)."""
+    if _why_skip():  # the reference is only needed by the two-host tests
+        pytest.skip(netns_testbed.unavailable() or "")
+    from robot_sim.stack import Stack, snake_stack
+
+    domain = _domain_range()[1]  # on the machine's loopback: one of this run's own ids
+    tmp = tmp_path_factory.mktemp("one_host")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    ports = {"command_port": str(1510 + 2 * domain), "data_port": str(1511 + 2 * domain)}
+    bag = tmp / "sidewinding_one_host"
+    log = tmp / "experimenter.log"
+    with log.open("w") as err:
+        proc = subprocess.Popen(
+            _trial_args(tmp, bag, natnet="unicast", domain_id=str(domain), **ports),
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+            env=env,
+            start_new_session=True,
+        )
+    old = dict(os.environ)
+    try:
+        port = _read_json_line(proc, "twin", 60.0, log)
+        os.environ.update(env)  # robot_sim.stack starts its nodes with this environment
+        mocap = {"multicast": "false", **ports}
+        with Stack(snake_stack(port, mocap), tmp / "logs") as stack:
+            recorded = _read_json_line(proc, "trial", 120.0, log)
+            stack.check()
+    finally:
+        os.environ.clear()
+        os.environ.update(old)
+        netns_testbed.stop_process(proc)
+    row = _evaluate([], bag, tmp / "evaluate.json")
+    return {"bag": bag, "recorded": recorded, "row": row, "tmp": tmp}
+
+
+# ----------------------------------------------------------------------------- two hosts
+def _node_specs(port: str, bed: netns_testbed.Testbed, natnet: str):
+    from robot_sim.stack import snake_stack
+
+    mocap = {
+        "server_address": bed.hosts["motive"].address,
+        "local_address": bed.hosts["lab"].address,
+        "multicast": "true" if natnet == "multicast" else "false",
+    }
+    specs = {s.package: s for s in snake_stack(port, mocap)}
+    robot = [specs[p] for p in ("dynamixel_driver", "virtual_chassis_odom", "gait_planner")]
+    return robot, [specs["mocap_bridge"]]
+
+
+def _run_split_trial(
+    bed: netns_testbed.Testbed,
+    tmp: Path,
+    domain: int,
+    dds: dict[str, str],
+    natnet: str,
+    robot_env: dict[str, str] | None = None,
+) -> dict:
+    """One trial with the stack split over robot / motive / lab; the experimenter's report."""
+    env = {k: v for k, v in os.environ.items() if k != "ROS_STATIC_PEERS"}
+    env.update(ROS_DOMAIN_ID=str(domain), FASTDDS_BUILTIN_TRANSPORTS="UDPv4", **dds)
+    (tmp / "logs").mkdir(parents=True, exist_ok=True)
+    log = tmp / "logs" / "experimenter.log"
+    bag = tmp / "lab" / "sidewinding_two_hosts"
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    with log.open("w") as err:
+        experimenter = bed.popen(
+            "lab",
+            _trial_args(
+                tmp,
+                bag,
+                twin_netns=bed.hosts["motive"].netns,
+                natnet=natnet,
+                natnet_address=bed.hosts["motive"].address,
+                domain_id=str(domain),
+            ),
+            env,
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+        )
+    port = _read_json_line(experimenter, "twin", 60.0, log)
+    robot_specs, lab_specs = _node_specs(port, bed, natnet)
+    nodes = []
+    for spec in robot_specs:
+        e = dict(env, **(robot_env or {}))
+        nodes.append(
+            bed.popen("robot", spec.command(), e, log=tmp / "logs" / f"{spec.executable}.log")
+        )
+    for spec in lab_specs:
+        nodes.append(
+            bed.popen("lab", spec.command(), env, log=tmp / "logs" / f"{spec.executable}.log")
+        )
+    try:
+        recorded = _read_json_line(experimenter, "trial", 120.0, log)
+        dead = [" ".join(n.args[4:5]) for n in nodes if n.poll() is not None]
+        assert not dead, f"nodes exited during the trial: {dead}; logs in {tmp / 'logs'}"
+    finally:
+        for n in reversed(nodes):
+            netns_testbed.stop_process(n)
+        netns_testbed.stop_process(experimenter)
+    recorded["bag"] = bag
+    return recorded
+
+
+@pytest.fixture(scope="module")
+def testbed(tmp_path_factory: pytest.TempPathFactory):
+    why = _why_skip()
+    if why:
+        pytest.skip(f"two-host test bed unavailable: {why}")
+    domain = _domain_range()[0]  # names the namespaces and the subnet: distinct per run
+    bed = netns_testbed.Testbed(f"th{domain}", subnet=f"10.77.{domain}")
+    with bed:
+        yield bed, domain
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    assert not [ns for ns in bed.namespaces() if ns in listed], f"namespaces left: {listed}"
+
+
+def test_testbed_is_isolated(testbed) -> None:
+    """Every host has only lo and its veth on the test subnet, and no default route."""
+    bed, _ = testbed
+    report = bed.isolation_report()
+    for host in bed.hosts.values():
+        r = report[host.netns]
+        assert sorted(r["links"]) == ["eth0", "lo"], r
+        assert not [x for x in r["routes"] if x.startswith("default")], r["routes"]
+        v4 = [
+            x for x in r["routes"] if "." in x.split()[0] or x.split()[0] in ("local", "broadcast")
+        ]
+        assert all(("dev eth0" in x or "dev lo" in x) for x in v4), v4
+    assert sorted(report[bed.switch]["links"]) == ["br0", "lo", "p1", "p2", "p3"]
+    ours = subprocess.run(["ip", "-o", "addr"], capture_output=True, text=True).stdout
+    assert bed.subnet + "." not in ours, "the test subnet must not exist in the machine's namespace"
+
+
+def test_sidewinding_across_robot_motive_and_lab(testbed, one_host, tmp_path: Path) -> None:
+    """DDS by SUBNET discovery, NatNet by multicast joined on the lab's interface."""
+    bed, domain = testbed
+    before = {h: bed.interface_bytes(h) for h in bed.hosts}
+    recorded = _run_split_trial(
+        bed, tmp_path, domain, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}, "multicast"
+    )
+    after = {h: bed.interface_bytes(h) for h in bed.hosts}
+    sent = {h: after[h][1] - before[h][1] for h in bed.hosts}
+    print(f"bytes sent on eth0 during the trial: {sent}")
+    # /joint_states at ~50 Hz x 16 joints and /odom went from robot to lab over the veth;
+    # 120 NatNet frames/s (~400 bytes each) from motive.
+    assert sent["robot"] > 200_000 and sent["motive"] > 120 * GAIT_S * 200, sent
+    counts = recorded["counts"]
+    assert counts["/joint_states"] > 10 * GAIT_S and counts["/mocap/snake16/pose"] > 60 * GAIT_S
+    _, problems = bag_clocks.check_bag(recorded["bag"])
+    assert not problems, problems  # one clock (the machine's) for all hosts here
+    row = _evaluate(bed.command("lab", []), recorded["bag"], tmp_path / "evaluate.json")
+    _compare("two hosts", row, one_host["row"])
+
+
+def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
+    testbed, one_host, tmp_path: Path
+) -> None:
+    """DDS by ROS_STATIC_PEERS alone (no multicast), NatNet unicast; the robot's clock is
+    1.5 s ahead of the lab's: the check refuses the bag, the aligned copy evaluates as one host."""
+    bed, domain = testbed
+    lib = tmp_path / "libclockoffset.so"
+    subprocess.run(
+        ["cc", "-shared", "-fPIC", "-O2", "-o", str(lib), str(PRELOAD_SRC), "-ldl"],
+        check=True,
+        timeout=60,
+    )
+    robot_clock = {"LD_PRELOAD": str(lib), "CLOCK_OFFSET_NS": str(ROBOT_AHEAD_NS)}
+    probe = bed.run(
+        "robot", [sys.executable, "-c", "import time; print(time.time_ns())"], 30.0, robot_clock
+    )
+    ahead = int(probe.stdout) - time.time_ns()
+    assert 1.4e9 < ahead < 1.6e9, f"the robot's clock should be 1.5 s ahead, is {ahead * 1e-9} s"
+    peers = ";".join(h.address for h in bed.hosts.values() if h.name in ("robot", "lab"))
+    dds = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": peers}
+    recorded = _run_split_trial(bed, tmp_path, domain, dds, "unicast", robot_env=robot_clock)
+    bag = recorded["bag"]
+    lags, problems = bag_clocks.check_bag(bag)
+    for lag in lags.values():
+        print(f"{lag.topic}: receive - stamp min {lag.min_s:+.4f} s, median {lag.median_s:+.4f} s")
+    flagged = sorted(p.split(":")[0] for p in problems)
+    assert flagged == ["/joint_states", "/odom"], problems
+    assert abs(lags["/joint_states"].offset_s + ROBOT_AHEAD_NS * 1e-9) < 0.010, lags
+    assert abs(lags["/mocap/snake16/pose"].offset_s) < 0.020, lags  # the lab's own clock
+    cli = subprocess.run(
+        [sys.executable, str(TOOLS / "bag_clocks.py"), "check", str(bag)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert cli.returncode == 3 and "not synchronised" in cli.stderr, cli.stderr
+    # What `evaluate` does with it: it pairs joints with the truth 1.5 s off, and says nothing.
+    raw = _evaluate(bed.command("lab", []), bag, tmp_path / "evaluate_raw.json")
+    print("unaligned: " + ", ".join(f"{k} {v:.3f}" for k, v in _errors(raw).items()))
+    aligned = tmp_path / "lab" / "sidewinding_two_hosts_aligned"
+    shift = bag_clocks.align_bag(bag, aligned)
+    assert not bag_clocks.check_bag(aligned)[1]
+    print(f"aligned by {shift * 1e-9:+.4f} s")
+    row = _evaluate(bed.command("lab", []), aligned, tmp_path / "evaluate.json")
+    _compare("two hosts, robot clock +1.5 s, aligned", row, one_host["row"])
+    assert any(
+        abs(_errors(raw)[k] - _errors(one_host["row"])[k]) > TOLERANCE[k] for k in TOLERANCE
+    ), "a 1.5 s clock offset should show in the errors: the tolerance would not detect it"

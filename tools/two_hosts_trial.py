@@ -1,0 +1,143 @@
+"""The experimenter of a two-host trial: the snake's twin, one recorded trial, a JSON report.
+
+Two roles, each a process of its own (``tools/netns_testbed.py`` puts them on test-bed
+hosts; ``test/test_two_hosts.py`` runs them):
+
+``twin``
+    The snake's digital twin (``robot_sim.twin_process``'s JSON-line server on stdin and
+    stdout) with its NatNet emulator serving on ``--natnet-address`` instead of loopback:
+    Motive on its own PC. The twin is the physical world: its servo line is a pseudo-terminal
+    (a serial cable, not the network), opened by the driver on the robot host; its NatNet
+    stream goes over the test network. ``robot_sim.TwinConfig`` has no NatNet address (it
+    serves on 127.0.0.1), so this role sets the emulator's ``local_address`` after making the
+    twin and before starting it (see ``/work/wt/notes/twohosts_needs.md``).
+
+``trial``
+    The person in the lab: starts the twin (``--twin-netns``: on that host, through
+    ``ip netns exec``), prints ``{"twin": <servo port>}`` so that the robot's nodes can be
+    started, waits until ``/joint_states``, ``/odom`` and the mocap pose flow and the planner
+    and odometry services answer, runs one trial as ``make demo`` does
+    (``robot_sim.demo.run_trial``: stop, first shape, reset, odometry zeroed, record, run,
+    stop) into ``--bag`` and prints ``{"trial": {...}}`` (the planner's start and stop stamps,
+    message counts, the twin's pacing). The recording node runs here: on the lab host.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _twin(args: argparse.Namespace) -> int:
+    import robot_sim.twin_process as tp
+
+    make_twin = tp.make_twin
+
+    def make_on_address(config):
+        twin = make_twin(config)
+        twin.natnet.local_address = args.natnet_address  # read by NatNetServerEmulator.start
+        return twin
+
+    tp.make_twin = make_on_address
+    return tp.main(["--serve", args.serve])
+
+
+def _say(**what: object) -> None:
+    sys.stdout.write(json.dumps(what) + "\n")
+    sys.stdout.flush()
+
+
+def _trial(args: argparse.Namespace) -> int:
+    from articulated_description import actuated_joint_names
+    from robot_sim.demo import run_trial
+    from robot_sim.offline_trials import TrialSpec
+    from robot_sim.ros_trials import TrialRunner
+    from robot_sim.twin import TwinConfig
+    from robot_sim.twin_process import TwinProcess
+
+    config = TwinConfig(
+        port_link=args.port_link,
+        natnet_multicast=args.natnet == "multicast",
+        natnet_command_port=args.command_port,
+        natnet_data_port=args.data_port,
+    )
+
+    class HostedTwin(TwinProcess):
+        """The twin on another host: the same JSON-line server, started there."""
+
+        def start(self) -> HostedTwin:
+            cmd = [sys.executable, "-m", "robot_sim.twin_process"]
+            if args.twin_netns:
+                cmd = ["ip", "netns", "exec", args.twin_netns, sys.executable, __file__, "twin"]
+                cmd += ["--natnet-address", args.natnet_address]
+            cmd += ["--serve", json.dumps(asdict(self.config))]
+            log = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL  # noqa: SIM115
+            self._proc = subprocess.Popen(
+                cmd,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=log,
+                text=True,
+                bufsize=1,
+            )
+            status, value = self._read(self.start_timeout_s, "start")
+            if status != "ready":
+                self.stop()
+                raise RuntimeError(f"the twin failed to start: {value}")
+            self.port_name = value
+            return self
+
+    spec = TrialSpec(args.name, "sidewinding", 0.0, 1, args.duration, "test", 0)
+    names = actuated_joint_names("snake16")
+    with HostedTwin(config, log_path=args.twin_log) as twin:
+        _say(twin=twin.port_name)
+        runner = TrialRunner(names, domain_id=args.domain_id)
+        try:
+            runner.wait_for_stack(timeout_s=args.stack_timeout_s)
+            recorded = run_trial(runner, twin, spec, Path(args.bag))
+            stats = twin.stats()
+        finally:
+            runner.close()
+    _say(
+        trial={
+            "bag": str(recorded.bag),
+            "start_ns": recorded.start_ns,
+            "stop_ns": recorded.stop_ns,
+            "counts": recorded.counts,
+            "twin": stats,
+        }
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="role", required=True)
+    twin = sub.add_parser("twin", help="the twin, NatNet served on --natnet-address")
+    twin.add_argument("--natnet-address", required=True)
+    twin.add_argument("--serve", required=True, help="TwinConfig as JSON")
+    trial = sub.add_parser("trial", help="one recorded sidewinding trial")
+    trial.add_argument("--bag", required=True)
+    trial.add_argument("--name", default="sidewinding_00")
+    trial.add_argument("--duration", type=float, default=3.0, help="gait time (s)")
+    trial.add_argument("--port-link", required=True, help="the servo line's symlink")
+    trial.add_argument("--twin-netns", help="run the twin in this network namespace")
+    trial.add_argument("--twin-log")
+    trial.add_argument("--natnet", choices=("multicast", "unicast"), default="multicast")
+    trial.add_argument("--natnet-address", default="127.0.0.1")
+    trial.add_argument("--command-port", type=int, default=1510)
+    trial.add_argument("--data-port", type=int, default=1511)
+    trial.add_argument("--domain-id", type=int)
+    trial.add_argument("--stack-timeout-s", type=float, default=60.0)
+    args = parser.parse_args(argv)
+    return _twin(args) if args.role == "twin" else _trial(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
