@@ -158,6 +158,8 @@ def one_host(tmp_path_factory: pytest.TempPathFactory) -> dict:
         with Stack(snake_stack(port, mocap), tmp / "logs") as stack:
             recorded = _read_json_line(proc, "trial", 120.0, log)
             stack.check()
+        print(log.read_text())
+        assert not recorded["problem"], f"the trial lacked data twice: {recorded['problem']}"
     finally:
         os.environ.clear()
         os.environ.update(old)
@@ -231,6 +233,8 @@ def _run_split_trial(
         for n in reversed(nodes):
             netns_testbed.stop_process(n)
         netns_testbed.stop_process(experimenter)
+    print(log.read_text())  # the experimenter's progress (shown with -s)
+    assert not recorded["problem"], f"the trial lacked data twice: {recorded['problem']}"
     recorded["bag"] = bag
     return recorded
 

@@ -28,6 +28,7 @@ import argparse
 import json
 import subprocess
 import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -95,12 +96,24 @@ def _trial(args: argparse.Namespace) -> int:
 
     spec = TrialSpec(args.name, "sidewinding", 0.0, 1, args.duration, "test", 0)
     names = actuated_joint_names("snake16")
+    t0 = time.monotonic()
+
+    def log(text: str) -> None:
+        print(f"[{time.monotonic() - t0:6.1f} s] {text}", file=sys.stderr, flush=True)
+
     with HostedTwin(config, log_path=args.twin_log) as twin:
+        log(f"twin up, servos on {twin.port_name}")
         _say(twin=twin.port_name)
         runner = TrialRunner(names, domain_id=args.domain_id)
         try:
             runner.wait_for_stack(timeout_s=args.stack_timeout_s)
-            recorded = run_trial(runner, twin, spec, Path(args.bag))
+            log("stack up: /joint_states, /odom and the mocap pose flow")
+            for attempt in range(1, args.attempts + 1):
+                recorded = run_trial(runner, twin, spec, Path(args.bag))
+                problem = _short(recorded, spec.duration, names)
+                log(f"trial {attempt}: {recorded.counts}; {problem or 'complete'}")
+                if not problem:
+                    break
             stats = twin.stats()
         finally:
             runner.close()
@@ -110,10 +123,32 @@ def _trial(args: argparse.Namespace) -> int:
             "start_ns": recorded.start_ns,
             "stop_ns": recorded.stop_ns,
             "counts": recorded.counts,
+            "attempts": attempt,
+            "problem": problem,
             "twin": stats,
         }
     )
     return 0
+
+
+def _short(recorded, duration_s: float, names) -> str:
+    """Why a trial must be run again ("" if not): too few messages, or too few complete
+    joint states (the driver leaves out servos whose reply came late; a starved machine)."""
+    from robot_sim.demo import short_topics
+    from virtual_chassis_odom import read_trial
+    from virtual_chassis_odom.errors import OdometryError
+
+    short = short_topics(recorded.counts, duration_s)
+    if short:
+        return f"too few messages on {', '.join(short)}"
+    try:
+        bag = read_trial(recorded.bag, names)
+    except OdometryError as exc:
+        return str(exc)
+    total = recorded.counts["/joint_states"]
+    if bag.rejected > 0.5 * total:
+        return f"{bag.rejected} of {total} joint states partial"
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     trial.add_argument("--data-port", type=int, default=1511)
     trial.add_argument("--domain-id", type=int)
     trial.add_argument("--stack-timeout-s", type=float, default=60.0)
+    trial.add_argument("--attempts", type=int, default=2, help="runs of a trial that lacks data")
     args = parser.parse_args(argv)
     return _twin(args) if args.role == "twin" else _trial(args)
 

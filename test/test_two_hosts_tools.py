@@ -1,0 +1,144 @@
+"""The two-host test bed's tools on their own: bag clock check and re-stamping, the clock
+offset library, the namespaces' clean-up after a failure. Fast; the namespace test needs
+root (skipped elsewhere, never under CI=true)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TOOLS = ROOT / "tools"
+sys.path.insert(0, str(TOOLS))
+
+import bag_clocks  # noqa: E402
+import netns_testbed  # noqa: E402
+
+NAMES = [f"joint_{i:02d}" for i in range(1, 17)]
+
+
+def _write_bag(path: Path, robot_ahead_ns: int, latency_ns: int = 2_000_000) -> None:
+    """Joint states and odometry stamped on a robot clock ``robot_ahead_ns`` ahead of the
+    recorder's, poses on the recorder's clock; received ``latency_ns`` (+ jitter) later."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    t = store.types
+
+    def header(ns: int):
+        return t["std_msgs/msg/Header"](
+            stamp=t["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+            frame_id="",
+        )
+
+    start = 1_800_000_000 * 10**9
+    with Writer(path, version=9) as w:
+        js = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
+        pose = w.add_connection(
+            "/mocap/snake16/pose", "geometry_msgs/msg/PoseStamped", typestore=store
+        )
+        events = []
+        for i in range(100):  # 50 Hz joint states, lab time of the sample
+            lab_ns = start + i * 20_000_000
+            msg = t["sensor_msgs/msg/JointState"](
+                header=header(lab_ns + robot_ahead_ns),
+                name=NAMES,
+                position=np.zeros(16),
+                velocity=np.zeros(0),
+                effort=np.zeros(0),
+            )
+            recv = lab_ns + latency_ns + (i * 37 % 100) * 50_000  # jitter 0..5 ms, least 0
+            events.append((recv, js, msg))
+        for i in range(240):  # 120 Hz poses
+            lab_ns = start + i * 8_333_333
+            msg = t["geometry_msgs/msg/PoseStamped"](
+                header=header(lab_ns),
+                pose=t["geometry_msgs/msg/Pose"](
+                    position=t["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                    orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                ),
+            )
+            events.append((lab_ns + 4_000_000 + latency_ns, pose, msg))
+        for recv, conn, msg in sorted(events, key=lambda e: e[0]):
+            w.write(conn, recv, store.serialize_cdr(msg, msg.__msgtype__))
+
+
+def test_check_names_the_topic_on_another_clock_and_align_moves_it(tmp_path: Path) -> None:
+    bag = tmp_path / "sidewinding_00"
+    _write_bag(bag, robot_ahead_ns=1_500_000_000)
+    lags, problems = bag_clocks.check_bag(bag)
+    assert len(problems) == 1 and problems[0].startswith("/joint_states:")
+    assert "1.498 s ahead" in problems[0] and "chrony" in problems[0]
+    # the estimate is biased by the least transport delay (2 ms here), never by the jitter
+    assert lags["/joint_states"].offset_s == pytest.approx(-1.5 + 0.002, abs=1e-6)
+    assert lags["/mocap/snake16/pose"].offset_s == pytest.approx(0.006, abs=1e-6)
+    out = tmp_path / "aligned"
+    shift = bag_clocks.align_bag(bag, out)
+    assert shift == -1_498_000_000
+    lags2, problems2 = bag_clocks.check_bag(out)
+    assert not problems2
+    assert lags2["/joint_states"].offset_s == pytest.approx(0.0, abs=1e-9)
+    assert lags2["/mocap/snake16/pose"] == lags["/mocap/snake16/pose"]  # untouched
+    assert lags2["/joint_states"].count == 100
+
+
+def test_check_passes_one_clock_and_the_command_line_refuses_two(tmp_path: Path) -> None:
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    _write_bag(good, robot_ahead_ns=0)
+    _write_bag(bad, robot_ahead_ns=-300_000_000)  # robot behind: lags of +0.3 s
+    assert not bag_clocks.check_bag(good)[1]
+    tool = [sys.executable, str(TOOLS / "bag_clocks.py"), "check"]
+    ok = subprocess.run([*tool, str(good)], capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0, ok.stderr
+    refused = subprocess.run([*tool, str(bad)], capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 3
+    assert "/joint_states: stamped on a clock 0.302 s behind" in refused.stderr
+
+
+@pytest.mark.skipif(subprocess.run(["which", "cc"], capture_output=True).returncode != 0,
+                    reason="no C compiler (cc)")  # fmt: skip
+def test_clock_offset_library_moves_the_wall_clock_only(tmp_path: Path) -> None:
+    lib = tmp_path / "libclockoffset.so"
+    src = TOOLS / "clock_offset_preload.c"
+    subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-o", str(lib), str(src), "-ldl"], check=True)
+    probe = (
+        "import time, datetime; m = time.monotonic(); w = time.time_ns(); "
+        "print(w, time.clock_gettime_ns(time.CLOCK_MONOTONIC), time.time())"
+    )
+    env = dict(os.environ, LD_PRELOAD=str(lib), CLOCK_OFFSET_NS="-2500000000")
+    before = (time.time_ns(), time.monotonic_ns())
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True)
+    after = (time.time_ns(), time.monotonic_ns())
+    wall, mono, wall_s = out.stdout.split()
+    assert before[0] - 2.5e9 <= int(wall) <= after[0] - 2.5e9
+    assert before[1] <= int(mono) <= after[1]  # monotonic untouched
+    assert abs(float(wall_s) - int(wall) * 1e-9) < 0.1
+
+
+def test_testbed_removes_namespaces_and_processes_after_a_failure() -> None:
+    why = netns_testbed.unavailable()
+    if why and os.environ.get("CI") == "true":
+        pytest.fail(f"CI must run the namespace tests, but: {why}")
+    if why:
+        pytest.skip(why)
+    bed = netns_testbed.Testbed(f"tt{os.getpid() % 100000}", subnet="10.78.0")
+    sleeper = None
+    with pytest.raises(RuntimeError, match="on purpose"), bed:
+        sleeper = bed.popen("lab", ["sleep", "300"])
+        # a grandchild that left the session: only `ip netns pids` finds it
+        bed.run("robot", ["sh", "-c", "setsid sleep 300 >/dev/null 2>&1 &"], 10.0)
+        listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+        assert all(ns in listed for ns in bed.namespaces())
+        raise RuntimeError("on purpose")
+    assert sleeper is not None and sleeper.poll() is not None
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    assert not [ns for ns in bed.namespaces() if ns in listed], listed
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    assert "sleep 300" not in ps
