@@ -98,12 +98,15 @@ def _read_json_line(proc: subprocess.Popen, key: str, timeout_s: float, log: Pat
         )
 
 
-def _evaluate(cmd_prefix: list[str], bag: Path, out: Path, timeout_s: float = 120.0) -> dict:
-    """``python -m virtual_chassis_odom evaluate BAG --json`` (its own process); the trial row."""
+def _evaluate(cmd_prefix: list[str], bag: Path, out: Path, check: bool = True) -> dict | str:
+    """``python -m virtual_chassis_odom evaluate BAG --json`` (its own process): the trial's
+    row, or (``check`` False) its error message if it refused the bag."""
     cmd = [*cmd_prefix, sys.executable, "-m", "virtual_chassis_odom", "evaluate", str(bag)]
     cmd += ["--json", str(out), "--no-plots"]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120.0)
     print(done.stdout)
+    if done.returncode != 0 and not check:
+        return done.stderr.strip()
     assert done.returncode == 0, f"evaluate failed: {done.stderr}"
     return json.loads(out.read_text())["trials"][0]
 
@@ -159,7 +162,7 @@ def one_host(tmp_path_factory: pytest.TempPathFactory) -> dict:
             recorded = _read_json_line(proc, "trial", 120.0, log)
             stack.check()
         print(log.read_text())
-        assert not recorded["problem"], f"the trial lacked data twice: {recorded['problem']}"
+        assert not recorded["problem"], f"every attempt at the trial failed: {recorded['problem']}"
     finally:
         os.environ.clear()
         os.environ.update(old)
@@ -234,7 +237,7 @@ def _run_split_trial(
             netns_testbed.stop_process(n)
         netns_testbed.stop_process(experimenter)
     print(log.read_text())  # the experimenter's progress (shown with -s)
-    assert not recorded["problem"], f"the trial lacked data twice: {recorded['problem']}"
+    assert not recorded["problem"], f"every attempt at the trial failed: {recorded['problem']}"
     recorded["bag"] = bag
     return recorded
 
@@ -260,10 +263,7 @@ def test_testbed_is_isolated(testbed) -> None:
         r = report[host.netns]
         assert sorted(r["links"]) == ["eth0", "lo"], r
         assert not [x for x in r["routes"] if x.startswith("default")], r["routes"]
-        v4 = [
-            x for x in r["routes"] if "." in x.split()[0] or x.split()[0] in ("local", "broadcast")
-        ]
-        assert all(("dev eth0" in x or "dev lo" in x) for x in v4), v4
+        assert all(("dev eth0 " in x + " " or "dev lo " in x + " ") for x in r["routes"]), r
     assert sorted(report[bed.switch]["links"]) == ["br0", "lo", "p1", "p2", "p3"]
     ours = subprocess.run(["ip", "-o", "addr"], capture_output=True, text=True).stdout
     assert bed.subnet + "." not in ours, "the test subnet must not exist in the machine's namespace"
@@ -327,14 +327,17 @@ def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
     )
     assert cli.returncode == 3 and "not synchronised" in cli.stderr, cli.stderr
     # What `evaluate` does with it: it pairs joints with the truth 1.5 s off, and says nothing.
-    raw = _evaluate(bed.command("lab", []), bag, tmp_path / "evaluate_raw.json")
-    print("unaligned: " + ", ".join(f"{k} {v:.3f}" for k, v in _errors(raw).items()))
+    raw = _evaluate(bed.command("lab", []), bag, tmp_path / "evaluate_raw.json", check=False)
+    if isinstance(raw, str):  # no overlap left between joints and truth: it refused
+        print(f"unaligned: evaluate refused: {raw}")
+    else:
+        print("unaligned: " + ", ".join(f"{k} {v:.3f}" for k, v in _errors(raw).items()))
     aligned = tmp_path / "lab" / "sidewinding_two_hosts_aligned"
     shift = bag_clocks.align_bag(bag, aligned)
     assert not bag_clocks.check_bag(aligned)[1]
     print(f"aligned by {shift * 1e-9:+.4f} s")
     row = _evaluate(bed.command("lab", []), aligned, tmp_path / "evaluate.json")
     _compare("two hosts, robot clock +1.5 s, aligned", row, one_host["row"])
-    assert any(
+    assert isinstance(raw, str) or any(
         abs(_errors(raw)[k] - _errors(one_host["row"])[k]) > TOLERANCE[k] for k in TOLERANCE
     ), "a 1.5 s clock offset should show in the errors: the tolerance would not detect it"

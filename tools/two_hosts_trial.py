@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -33,6 +34,10 @@ from dataclasses import asdict
 from pathlib import Path
 
 __all__ = ["main"]
+
+# A trial during which the twin kept less than this share of real time is repeated: its
+# servos answered late and its physics fell behind the planner's clock (a starved machine).
+MIN_REAL_TIME_FACTOR = 0.9
 
 
 def _twin(args: argparse.Namespace) -> int:
@@ -110,8 +115,18 @@ def _trial(args: argparse.Namespace) -> int:
             log("stack up: /joint_states, /odom and the mocap pose flow")
             for attempt in range(1, args.attempts + 1):
                 recorded = run_trial(runner, twin, spec, Path(args.bag))
+                rtf = twin.stats()["real_time_factor"]  # since the trial's reset (pacer restarts)
                 problem = _short(recorded, spec.duration, names)
-                log(f"trial {attempt}: {recorded.counts}; {problem or 'complete'}")
+                if rtf < MIN_REAL_TIME_FACTOR:
+                    load = os.getloadavg()[0]
+                    problem = (
+                        f"{problem or 'complete'}, but the twin ran at {rtf:.2f} x real time "
+                        f"(load average {load:.1f} on {os.cpu_count()} CPUs): the machine is "
+                        "starved of CPU, the trial is not the robot's"
+                    )
+                log(
+                    f"trial {attempt}: {recorded.counts}; {problem or 'complete'}; twin {rtf:.3f} x"
+                )
                 if not problem:
                     break
             stats = twin.stats()
@@ -170,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     trial.add_argument("--data-port", type=int, default=1511)
     trial.add_argument("--domain-id", type=int)
     trial.add_argument("--stack-timeout-s", type=float, default=60.0)
-    trial.add_argument("--attempts", type=int, default=2, help="runs of a trial that lacks data")
+    trial.add_argument("--attempts", type=int, default=3, help="runs of a trial that lacks data")
     args = parser.parse_args(argv)
     return _twin(args) if args.role == "twin" else _trial(args)
 
