@@ -38,6 +38,7 @@ __all__ = ["main"]
 # A trial during which the twin kept less than this share of real time is repeated: its
 # servos answered late and its physics fell behind the planner's clock (a starved machine).
 MIN_REAL_TIME_FACTOR = 0.9
+MAX_GAIT_STRAY_RAD = 0.15
 
 
 def _twin(args: argparse.Namespace) -> int:
@@ -116,7 +117,7 @@ def _trial(args: argparse.Namespace) -> int:
             for attempt in range(1, args.attempts + 1):
                 recorded = run_trial(runner, twin, spec, Path(args.bag))
                 rtf = twin.stats()["real_time_factor"]  # since the trial's reset (pacer restarts)
-                problem = _short(recorded, spec.duration, names)
+                problem = _short(recorded, spec, names)
                 if rtf < MIN_REAL_TIME_FACTOR:
                     load = os.getloadavg()[0]
                     problem = (
@@ -146,14 +147,19 @@ def _trial(args: argparse.Namespace) -> int:
     return 0
 
 
-def _short(recorded, duration_s: float, names) -> str:
-    """Why a trial must be run again ("" if not): too few messages, or too few complete
-    joint states (the driver leaves out servos whose reply came late; a starved machine)."""
+def _short(recorded, spec, names) -> str:
+    """Why a trial must be run again ("" if not): too few messages, too few complete joint
+    states (the driver leaves out servos whose reply came late), or joints that did not
+    follow the gait (trajectories that reached the driver too late and were refused): what a
+    starved machine does. The gait check is test_whole_stack.py's (0.15 rad on average)."""
+    import numpy as np
+
+    from gait_planner.serpenoid import joint_angles
     from robot_sim.demo import short_topics
     from virtual_chassis_odom import read_trial
     from virtual_chassis_odom.errors import OdometryError
 
-    short = short_topics(recorded.counts, duration_s)
+    short = short_topics(recorded.counts, spec.duration)
     if short:
         return f"too few messages on {', '.join(short)}"
     try:
@@ -163,6 +169,11 @@ def _short(recorded, duration_s: float, names) -> str:
     total = recorded.counts["/joint_states"]
     if bag.rejected > 0.5 * total:
         return f"{bag.rejected} of {total} joint states partial"
+    trial = bag.trial  # stamps and start_ns both on the robot's clock
+    since_start = np.maximum(trial.stamps_ns - recorded.start_ns, 0) * 1e-9
+    stray = float(np.abs(trial.joint_positions - joint_angles(spec.gait(), since_start)).mean())
+    if stray > MAX_GAIT_STRAY_RAD:
+        return f"the joints strayed {stray:.3f} rad on average from the gait"
     return ""
 
 
