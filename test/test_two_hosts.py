@@ -230,6 +230,9 @@ def _run_split_trial(
         )
     try:
         recorded = _read_json_line(experimenter, "trial", 120.0, log)
+        lab = bed.hosts["lab"]
+        maddr = ["ip", "-n", lab.netns, "maddr", "show", "dev", lab.interface]
+        recorded["lab_groups"] = subprocess.run(maddr, capture_output=True, text=True).stdout
         dead = [" ".join(n.args[4:5]) for n in nodes if n.poll() is not None]
         assert not dead, f"nodes exited during the trial: {dead}; logs in {tmp / 'logs'}"
     finally:
@@ -282,6 +285,10 @@ def test_sidewinding_across_robot_motive_and_lab(testbed, one_host, tmp_path: Pa
     # /joint_states at ~50 Hz x 16 joints and /odom went from robot to lab over the veth;
     # 120 NatNet frames/s (~400 bytes each) from motive.
     assert sent["robot"] > 200_000 and sent["motive"] > 120 * GAIT_S * 200, sent
+    # the bridge joined Motive's group on the lab's test interface (its local_address), DDS
+    # its discovery group
+    assert "239.255.42.99" in recorded["lab_groups"], recorded["lab_groups"]
+    assert "239.255.0.1" in recorded["lab_groups"], recorded["lab_groups"]
     counts = recorded["counts"]
     assert counts["/joint_states"] > 10 * GAIT_S and counts["/mocap/snake16/pose"] > 60 * GAIT_S
     _, problems = bag_clocks.check_bag(recorded["bag"])
@@ -311,6 +318,9 @@ def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
     peers = ";".join(h.address for h in bed.hosts.values() if h.name in ("robot", "lab"))
     dds = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": peers}
     recorded = _run_split_trial(bed, tmp_path, domain, dds, "unicast", robot_env=robot_clock)
+    # no multicast on the lab's interface: neither NatNet's group nor DDS discovery's
+    assert "239.255.42.99" not in recorded["lab_groups"], recorded["lab_groups"]
+    assert "239.255.0.1" not in recorded["lab_groups"], recorded["lab_groups"]
     bag = recorded["bag"]
     lags, problems = bag_clocks.check_bag(bag)
     for lag in lags.values():

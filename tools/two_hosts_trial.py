@@ -18,8 +18,11 @@ hosts; ``test/test_two_hosts.py`` runs them):
     started, waits until ``/joint_states``, ``/odom`` and the mocap pose flow and the planner
     and odometry services answer, runs one trial as ``make demo`` does
     (``robot_sim.demo.run_trial``: stop, first shape, reset, odometry zeroed, record, run,
-    stop) into ``--bag`` and prints ``{"trial": {...}}`` (the planner's start and stop stamps,
-    message counts, the twin's pacing). The recording node runs here: on the lab host.
+    stop) into ``--bag``, again (up to ``--attempts`` runs) if the bag lacks data, the joints
+    strayed from the gait or the twin fell below 0.9 x real time (a machine starved of CPU),
+    and prints ``{"trial": {...}}`` (the planner's start and stop stamps, message counts,
+    attempts, the last problem or "", the twin's pacing). Progress goes to stderr. The
+    recording node runs here: on the lab host.
 """
 
 from __future__ import annotations
