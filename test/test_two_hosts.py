@@ -58,7 +58,7 @@ ROBOT_AHEAD_NS = 1_500_000_000
 # (python -m pytest test/test_two_hosts.py -s prints both rows): see docs/two_machines.md.
 # The tolerance is set above that run-to-run spread; a clock offset of even 0.1 s moves
 # r_pct by more than it (test_clock_offset... shows 1.5 s).
-TOLERANCE = {"r_pct": 5.0, "phi_deg": 10.0, "theta_deg": 5.0, "ape_rmse_m": 0.02}
+TOLERANCE = {"r_true_m": 0.03, "r_pct": 5.0, "phi_deg": 5.0, "theta_deg": 5.0, "ape_rmse_m": 0.02}
 
 
 def _domain_range() -> tuple[int, int]:
@@ -112,7 +112,8 @@ def _evaluate(cmd_prefix: list[str], bag: Path, out: Path, check: bool = True) -
 
 
 def _errors(row: dict) -> dict[str, float]:
-    return {k: float(row[k]) for k in TOLERANCE}
+    """The compared figures of an ``evaluate`` row (``r_true_m``: the true displacement)."""
+    return {k: float(row["measured"]["r"] if k == "r_true_m" else row[k]) for k in TOLERANCE}
 
 
 def _compare(name: str, row: dict, reference: dict) -> None:

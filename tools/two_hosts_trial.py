@@ -118,8 +118,10 @@ def _trial(args: argparse.Namespace) -> int:
             runner.wait_for_stack(timeout_s=args.stack_timeout_s)
             log("stack up: /joint_states, /odom and the mocap pose flow")
             for attempt in range(1, args.attempts + 1):
+                cpu0, wall0 = _cpu_s(twin._proc.pid), time.monotonic()
                 recorded = run_trial(runner, twin, spec, Path(args.bag))
                 rtf = twin.stats()["real_time_factor"]  # since the trial's reset (pacer restarts)
+                cpu = (_cpu_s(twin._proc.pid) - cpu0) / (time.monotonic() - wall0)
                 problem = _short(recorded, spec, names)
                 if rtf < MIN_REAL_TIME_FACTOR:
                     load = os.getloadavg()[0]
@@ -130,6 +132,7 @@ def _trial(args: argparse.Namespace) -> int:
                     )
                 log(
                     f"trial {attempt}: {recorded.counts}; {problem or 'complete'}; twin {rtf:.3f} x"
+                    f" real time, {cpu:.2f} of a CPU"
                 )
                 if not problem:
                     break
@@ -148,6 +151,12 @@ def _trial(args: argparse.Namespace) -> int:
         }
     )
     return 0
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU time (user + system, s) of a process so far (proc(5), /proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _short(recorded, spec, names) -> str:
