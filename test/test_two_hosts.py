@@ -257,6 +257,16 @@ def testbed(tmp_path_factory: pytest.TempPathFactory):
         yield bed, domain
     listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
     assert not [ns for ns in bed.namespaces() if ns in listed], f"namespaces left: {listed}"
+    # nothing this module started is still running: the experimenters and the twins (their
+    # command lines name the trial tool or the servo link under this run's temporary dir)
+    base = str(tmp_path_factory.getbasetemp())
+    ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
+    left = [
+        line
+        for line in ps.splitlines()
+        if str(TRIAL_TOOL) in line or (base in line and "ttyDXL" in line)
+    ]
+    assert not left, f"processes left running: {left}"
 
 
 def test_testbed_is_isolated(testbed) -> None:
@@ -312,7 +322,10 @@ def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
     )
     robot_clock = {"LD_PRELOAD": str(lib), "CLOCK_OFFSET_NS": str(ROBOT_AHEAD_NS)}
     probe = bed.run(
-        "robot", [sys.executable, "-c", "import time; print(time.time_ns())"], 30.0, robot_clock
+        "robot",
+        [sys.executable, "-c", "import time; print(time.time_ns())"],
+        30.0,
+        dict(os.environ, **robot_clock),
     )
     ahead = int(probe.stdout) - time.time_ns()
     assert 1.4e9 < ahead < 1.6e9, f"the robot's clock should be 1.5 s ahead, is {ahead * 1e-9} s"
