@@ -52,13 +52,23 @@ GAIT_S = 3.0  # gait time of the trial (s), as test_whole_stack.py's
 ROBOT_AHEAD_NS = 1_500_000_000
 
 # Same trial on two set-ups: what may differ. Errors of eq. 17-20 as `evaluate` prints them
-# (r in %, phi and theta in degrees) and APE/RPE in metres. The twin is not deterministic run
-# to run: it paces MuJoCo against the wall clock and takes the driver's goals when they
-# arrive, so two runs of one trial on ONE host already differ. Measured on this machine
-# (python -m pytest test/test_two_hosts.py -s prints both rows): see docs/two_machines.md.
-# The tolerance is set above that run-to-run spread; a clock offset of even 0.1 s moves
-# r_pct by more than it (test_clock_offset... shows 1.5 s).
-TOLERANCE = {"r_true_m": 0.03, "r_pct": 5.0, "phi_deg": 5.0, "theta_deg": 5.0, "ape_rmse_m": 0.02}
+# (r in %, phi and theta in degrees), APE in metres, and the true displacement r_true. Two
+# runs of one trial are two physical runs: the twin paces MuJoCo against the wall clock and
+# takes the driver's goals when they arrive, the planner's start and stop come through
+# service calls, so even two runs on ONE host differ. Measured on this machine (2 CPUs shared
+# with other test runs, load 3-7; docs/two_machines.md, "Measured"), four runs of this trial:
+# r_true 0.27-0.40 m, r 7-20 %, phi 5-15 deg, theta 8-17 deg, APE 0.035-0.063 m. The
+# tolerance is that spread; what it still catches: the 1.5 s clock offset moved r to 51 %
+# and APE to 0.12 m (the offset test asserts that it falls outside). The tight comparison is
+# the robot's own recording of the same run (test_sidewinding_across_robot_motive_and_lab):
+# identical messages, identical errors.
+TOLERANCE = {
+    "r_true_m": 0.15,
+    "r_pct": 15.0,
+    "phi_deg": 15.0,
+    "theta_deg": 12.0,
+    "ape_rmse_m": 0.04,
+}
 
 
 def _domain_range() -> tuple[int, int]:
@@ -121,6 +131,40 @@ def _compare(name: str, row: dict, reference: dict) -> None:
     print(f"{name}: " + ", ".join(f"{k} {a[k]:.3f} (one host {b[k]:.3f})" for k in TOLERANCE))
     off = {k: (a[k], b[k]) for k in TOLERANCE if abs(a[k] - b[k]) > TOLERANCE[k]}
     assert not off, f"{name}: errors differ from one host beyond {TOLERANCE}: {off}"
+
+
+def _stamped(bag: Path) -> dict[str, dict[int, bytes]]:
+    """topic -> {header stamp (ns): serialized message} of a bag."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out: dict[str, dict[int, bytes]] = {}
+    with Reader(bag) as reader:
+        for conn, _, raw in reader.messages():
+            st = store.deserialize_cdr(raw, conn.msgtype).header.stamp
+            out.setdefault(conn.topic, {})[st.sec * 1_000_000_000 + st.nanosec] = bytes(raw)
+    return out
+
+
+def _trim(src: Path, dst: Path, windows: dict[str, tuple[int, int]]) -> None:
+    """Copy of ``src`` with, per topic, only the messages stamped within its window."""
+    from rosbags.rosbag2 import Reader, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(src) as reader, Writer(dst, version=9) as writer:
+        conns = {
+            c.id: writer.add_connection(c.topic, c.msgtype, typestore=store)
+            for c in reader.connections
+            if c.topic in windows
+        }
+        for conn, received, raw in reader.messages():
+            if conn.id in conns:
+                st = store.deserialize_cdr(raw, conn.msgtype).header.stamp
+                lo, hi = windows[conn.topic]
+                if lo <= st.sec * 1_000_000_000 + st.nanosec <= hi:
+                    writer.write(conns[conn.id], received, raw)
 
 
 def _trial_args(tmp: Path, bag: Path, **extra: str) -> list[str]:
@@ -193,8 +237,11 @@ def _run_split_trial(
     dds: dict[str, str],
     natnet: str,
     robot_env: dict[str, str] | None = None,
+    robot_bag: Path | None = None,
 ) -> dict:
-    """One trial with the stack split over robot / motive / lab; the experimenter's report."""
+    """One trial with the stack split over robot / motive / lab; the experimenter's report.
+
+    ``robot_bag``: also record the same topics on the robot host, for the whole session."""
     env = {k: v for k, v in os.environ.items() if k != "ROS_STATIC_PEERS"}
     env.update(ROS_DOMAIN_ID=str(domain), FASTDDS_BUILTIN_TRANSPORTS="UDPv4", **dds)
     (tmp / "logs").mkdir(parents=True, exist_ok=True)
@@ -229,7 +276,17 @@ def _run_split_trial(
         nodes.append(
             bed.popen("lab", spec.command(), env, log=tmp / "logs" / f"{spec.executable}.log")
         )
+    recorder = None
     try:
+        if robot_bag is not None:
+            rec_log = tmp / "logs" / "robot_recorder.log"
+            with rec_log.open("w") as err:
+                args = [sys.executable, str(TRIAL_TOOL), "record", "--bag", str(robot_bag)]
+                recorder = bed.popen(
+                    "robot", [*args, "--domain-id", str(domain)], env, stdout=subprocess.PIPE,
+                    stderr=err, text=True,
+                )  # fmt: skip
+            _read_json_line(recorder, "recording", 60.0, rec_log)
         recorded = _read_json_line(experimenter, "trial", 120.0, log)
         lab = bed.hosts["lab"]
         maddr = ["ip", "-n", lab.netns, "maddr", "show", "dev", lab.interface]
@@ -237,6 +294,8 @@ def _run_split_trial(
         dead = [" ".join(n.args[4:5]) for n in nodes if n.poll() is not None]
         assert not dead, f"nodes exited during the trial: {dead}; logs in {tmp / 'logs'}"
     finally:
+        if recorder is not None:
+            netns_testbed.stop_process(recorder)  # SIGINT: it closes the bag
         for n in reversed(nodes):
             netns_testbed.stop_process(n)
         netns_testbed.stop_process(experimenter)
@@ -287,8 +346,15 @@ def test_sidewinding_across_robot_motive_and_lab(testbed, one_host, tmp_path: Pa
     """DDS by SUBNET discovery, NatNet by multicast joined on the lab's interface."""
     bed, domain = testbed
     before = {h: bed.interface_bytes(h) for h in bed.hosts}
+    robot_bag = tmp_path / "robot" / "sidewinding_on_the_robot"
+    robot_bag.parent.mkdir()
     recorded = _run_split_trial(
-        bed, tmp_path, domain, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}, "multicast"
+        bed,
+        tmp_path,
+        domain,
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"},
+        "multicast",
+        robot_bag=robot_bag,
     )
     after = {h: bed.interface_bytes(h) for h in bed.hosts}
     sent = {h: after[h][1] - before[h][1] for h in bed.hosts}
@@ -305,6 +371,21 @@ def test_sidewinding_across_robot_motive_and_lab(testbed, one_host, tmp_path: Pa
     _, problems = bag_clocks.check_bag(recorded["bag"])
     assert not problems, problems  # one clock (the machine's) for all hosts here
     row = _evaluate(bed.command("lab", []), recorded["bag"], tmp_path / "evaluate.json")
+    # The same trial as the robot recorded it: every message the robot's nodes published (and
+    # the poses, which came to the robot from lab) within the lab bag's span reached the lab
+    # bag, byte for byte; so `evaluate` gives the robot's recording's errors exactly.
+    lab, robot = _stamped(recorded["bag"]), _stamped(robot_bag)
+    windows = {t: (min(m), max(m)) for t, m in lab.items()}
+    for topic, (lo, hi) in windows.items():
+        seen = {k: v for k, v in robot[topic].items() if lo <= k <= hi}
+        missing = sorted(set(seen) - set(lab[topic]))
+        assert not missing, f"{topic}: {len(missing)} of {len(seen)} messages did not reach lab"
+        assert seen == lab[topic], f"{topic}: lab's messages differ from the robot's"
+    trimmed = tmp_path / "robot" / "sidewinding_robot_window"
+    _trim(robot_bag, trimmed, windows)
+    on_robot = _evaluate(bed.command("robot", []), trimmed, tmp_path / "evaluate_robot.json")
+    for k, v in _errors(on_robot).items():
+        assert _errors(row)[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
     _compare("two hosts", row, one_host["row"])
 
 

@@ -23,6 +23,11 @@ hosts; ``test/test_two_hosts.py`` runs them):
     and prints ``{"trial": {...}}`` (the planner's start and stop stamps, message counts,
     attempts, the last problem or "", the twin's pacing). Progress goes to stderr. The
     recording node runs here: on the lab host.
+
+``record``
+    A second recorder of the same topics (``robot_sim.ros_trials.RECORDED_TOPICS``) at their
+    receive times, until SIGINT or SIGTERM: run on the robot host, it records the same trial
+    where the joint states are made, for comparison with the lab's bag.
 """
 
 from __future__ import annotations
@@ -56,6 +61,40 @@ def _twin(args: argparse.Namespace) -> int:
 
     tp.make_twin = make_on_address
     return tp.main(["--serve", args.serve])
+
+
+def _record(args: argparse.Namespace) -> int:
+    """Record the trial's topics at their receive times until SIGINT/SIGTERM (then close)."""
+    import signal
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from mocap_bridge.recorder import BagRecorder
+    from mocap_bridge.ros_recording import record_topics
+    from robot_sim.ros_trials import RECORDED_TOPICS
+
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=args.domain_id)
+    node = rclpy.create_node("robot_recorder", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    recorder = BagRecorder(args.bag)
+    recorder.open()
+    try:
+        record_topics(node, recorder, RECORDED_TOPICS)
+        _say(recording=args.bag)
+        while not stop:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        recorder.close()
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+    return 0
 
 
 def _say(**what: object) -> None:
@@ -209,8 +248,11 @@ def main(argv: list[str] | None = None) -> int:
     trial.add_argument("--domain-id", type=int)
     trial.add_argument("--stack-timeout-s", type=float, default=60.0)
     trial.add_argument("--attempts", type=int, default=3, help="runs of a trial that lacks data")
+    record = sub.add_parser("record", help="record the trial's topics until SIGINT")
+    record.add_argument("--bag", required=True)
+    record.add_argument("--domain-id", type=int)
     args = parser.parse_args(argv)
-    return _twin(args) if args.role == "twin" else _trial(args)
+    return {"twin": _twin, "trial": _trial, "record": _record}[args.role](args)
 
 
 if __name__ == "__main__":
