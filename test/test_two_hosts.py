@@ -56,19 +56,15 @@ ROBOT_AHEAD_NS = 1_500_000_000
 # runs of one trial are two physical runs: the twin paces MuJoCo against the wall clock and
 # takes the driver's goals when they arrive, the planner's start and stop come through
 # service calls, so even two runs on ONE host differ. Measured on this machine (2 CPUs shared
-# with other test runs, load 3-7; docs/two_machines.md, "Measured"), four runs of this trial:
-# r_true 0.27-0.40 m, r 7-20 %, phi 5-15 deg, theta 8-17 deg, APE 0.035-0.063 m. The
-# tolerance is that spread; what it still catches: the 1.5 s clock offset moved r to 51 %
-# and APE to 0.12 m (the offset test asserts that it falls outside). The tight comparison is
-# the robot's own recording of the same run (test_sidewinding_across_robot_motive_and_lab):
-# identical messages, identical errors.
-TOLERANCE = {
-    "r_true_m": 0.15,
-    "r_pct": 15.0,
-    "phi_deg": 15.0,
-    "theta_deg": 12.0,
-    "ape_rmse_m": 0.04,
-}
+# with other test runs; docs/two_machines.md, "Measured"), five runs of this trial (three on
+# one host, two across hosts): r_true 0.24-0.40 m, r 7-20 %, phi 5-15 deg, theta 8-17 deg,
+# APE 0.026-0.063 m; the largest difference of a two-host run from a one-host run was r 12
+# points, phi 10 deg, theta 8.5 deg, APE 0.037 m. The tolerance is that spread. What it still
+# catches: the 1.5 s clock offset moved r to 51 % and APE to 0.12 m (the offset test asserts
+# that this falls outside). r_true is printed, not compared: it follows how long the gait ran
+# between two service calls. The tight comparison is the robot's own recording of the same
+# run (test_sidewinding_across_robot_motive_and_lab): identical messages, identical errors.
+TOLERANCE = {"r_pct": 15.0, "phi_deg": 15.0, "theta_deg": 12.0, "ape_rmse_m": 0.04}
 
 
 def _domain_range() -> tuple[int, int]:
@@ -122,13 +118,13 @@ def _evaluate(cmd_prefix: list[str], bag: Path, out: Path, check: bool = True) -
 
 
 def _errors(row: dict) -> dict[str, float]:
-    """The compared figures of an ``evaluate`` row (``r_true_m``: the true displacement)."""
-    return {k: float(row["measured"]["r"] if k == "r_true_m" else row[k]) for k in TOLERANCE}
+    """The compared figures of an ``evaluate`` row, and the true displacement (printed)."""
+    return {"r_true_m": float(row["measured"]["r"]), **{k: float(row[k]) for k in TOLERANCE}}
 
 
 def _compare(name: str, row: dict, reference: dict) -> None:
     a, b = _errors(row), _errors(reference)
-    print(f"{name}: " + ", ".join(f"{k} {a[k]:.3f} (one host {b[k]:.3f})" for k in TOLERANCE))
+    print(f"{name}: " + ", ".join(f"{k} {a[k]:.3f} (one host {b[k]:.3f})" for k in a))
     off = {k: (a[k], b[k]) for k in TOLERANCE if abs(a[k] - b[k]) > TOLERANCE[k]}
     assert not off, f"{name}: errors differ from one host beyond {TOLERANCE}: {off}"
 
