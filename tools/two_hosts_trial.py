@@ -247,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     trial.add_argument("--data-port", type=int, default=1511)
     trial.add_argument("--domain-id", type=int)
     trial.add_argument("--stack-timeout-s", type=float, default=60.0)
-    trial.add_argument("--attempts", type=int, default=3, help="runs of a trial that lacks data")
+    trial.add_argument("--attempts", type=int, default=4, help="runs of a trial that lacks data")
     record = sub.add_parser("record", help="record the trial's topics until SIGINT")
     record.add_argument("--bag", required=True)
     record.add_argument("--domain-id", type=int)
