@@ -59,11 +59,12 @@ ROBOT_AHEAD_NS = 1_500_000_000
 # with other test runs; docs/two_machines.md, "Measured"), five runs of this trial (three on
 # one host, two across hosts): r_true 0.24-0.40 m, r 7-20 %, phi 5-15 deg, theta 8-17 deg,
 # APE 0.026-0.063 m; the largest difference of a two-host run from a one-host run was r 12
-# points, phi 10 deg, theta 8.5 deg, APE 0.037 m. The tolerance is that spread. What it still
-# catches: the 1.5 s clock offset moved r to 51 % and APE to 0.12 m (the offset test asserts
-# that this falls outside). r_true is printed, not compared: it follows how long the gait ran
-# between two service calls. The tight comparison is the robot's own recording of the same
-# run (test_sidewinding_across_robot_motive_and_lab): identical messages, identical errors.
+# points, phi 10 deg, theta 8.5 deg, APE 0.037 m. The tolerance is that spread. It is too
+# wide to see a 1.5 s clock offset on an independent run (one run: r 23 % unaligned against
+# 14 % on one host): the offset test compares the raw and the aligned evaluation of the same
+# bag instead. r_true is printed, not compared: it follows how long the gait ran between two
+# service calls. The tight comparison is the robot's own recording of the same run
+# (test_sidewinding_across_robot_motive_and_lab): identical messages, identical errors.
 TOLERANCE = {"r_pct": 15.0, "phi_deg": 15.0, "theta_deg": 12.0, "ape_rmse_m": 0.04}
 
 
@@ -439,6 +440,10 @@ def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
     print(f"aligned by {shift * 1e-9:+.4f} s")
     row = _evaluate(bed.command("lab", []), aligned, tmp_path / "evaluate.json")
     _compare("two hosts, robot clock +1.5 s, aligned", row, one_host["row"])
-    assert isinstance(raw, str) or any(
-        abs(_errors(raw)[k] - _errors(one_host["row"])[k]) > TOLERANCE[k] for k in TOLERANCE
-    ), "a 1.5 s clock offset should show in the errors: the tolerance would not detect it"
+    # The raw bag is the same run evaluated on mismatched stamps: joint states beyond the
+    # truth's span are dropped and the rest are paired with the truth 1.5 s later, so about
+    # half of the motion is lost (a deterministic consequence on this one run; the
+    # independent one-host run is too different from run to run to show it, see TOLERANCE).
+    if not isinstance(raw, str):
+        r_raw, r_aligned = _errors(raw)["r_true_m"], _errors(row)["r_true_m"]
+        assert r_raw < 0.8 * r_aligned, f"raw r_true {r_raw:.3f} m, aligned {r_aligned:.3f} m"
