@@ -56,16 +56,17 @@ ROBOT_AHEAD_NS = 1_500_000_000
 # runs of one trial are two physical runs: the twin paces MuJoCo against the wall clock and
 # takes the driver's goals when they arrive, the planner's start and stop come through
 # service calls, so even two runs on ONE host differ. Measured on this machine (2 CPUs shared
-# with other test runs; docs/two_machines.md, "Measured"), seven runs of this trial (four on
-# one host, three across hosts): r_true 0.24-0.40 m, r 7-20 %, phi 5-18 deg, theta 8-17 deg,
+# with other test runs; docs/two_machines.md, "Measured"), nine runs of this trial (five on
+# one host, four across hosts): r_true 0.24-0.40 m, r 2-20 %, phi 5-19 deg, theta 5-21 deg,
 # APE 0.026-0.072 m; the largest difference of a two-host run from a one-host run was r 12
-# points, phi 12.5 deg, theta 8.5 deg, APE 0.037 m. The tolerance is that spread. It is too
+# points, phi 13.7 deg, theta 16.5 deg, APE 0.037 m. The tolerance is that spread, i.e. wide:
+# it says the split does not change the errors by more than two physical runs differ. It is too
 # wide to see a 1.5 s clock offset on an independent run (one run: r 23 % unaligned against
 # 14 % on one host): the offset test compares the raw and the aligned evaluation of the same
 # bag instead. r_true is printed, not compared: it follows how long the gait ran between two
 # service calls. The tight comparison is the robot's own recording of the same run
 # (test_sidewinding_across_robot_motive_and_lab): identical messages, identical errors.
-TOLERANCE = {"r_pct": 15.0, "phi_deg": 15.0, "theta_deg": 12.0, "ape_rmse_m": 0.04}
+TOLERANCE = {"r_pct": 15.0, "phi_deg": 15.0, "theta_deg": 20.0, "ape_rmse_m": 0.04}
 
 
 def _domain_range() -> tuple[int, int]:
