@@ -265,6 +265,16 @@ def _run_split_trial(
     port = _read_json_line(experimenter, "twin", 60.0, log)
     robot_specs, lab_specs = _node_specs(port, bed, natnet)
     nodes = []
+    recorder = None
+    if robot_bag is not None:  # before the nodes: it subscribes as they appear
+        rec_log = tmp / "logs" / "robot_recorder.log"
+        with rec_log.open("w") as err:
+            args = [sys.executable, str(TRIAL_TOOL), "record", "--bag", str(robot_bag)]
+            recorder = bed.popen(
+                "robot", [*args, "--domain-id", str(domain)], env, stdout=subprocess.PIPE,
+                stderr=err, text=True,
+            )  # fmt: skip
+        _read_json_line(recorder, "recording", 60.0, rec_log)
     for spec in robot_specs:
         e = dict(env, **(robot_env or {}))
         nodes.append(
@@ -274,17 +284,7 @@ def _run_split_trial(
         nodes.append(
             bed.popen("lab", spec.command(), env, log=tmp / "logs" / f"{spec.executable}.log")
         )
-    recorder = None
     try:
-        if robot_bag is not None:
-            rec_log = tmp / "logs" / "robot_recorder.log"
-            with rec_log.open("w") as err:
-                args = [sys.executable, str(TRIAL_TOOL), "record", "--bag", str(robot_bag)]
-                recorder = bed.popen(
-                    "robot", [*args, "--domain-id", str(domain)], env, stdout=subprocess.PIPE,
-                    stderr=err, text=True,
-                )  # fmt: skip
-            _read_json_line(recorder, "recording", 60.0, rec_log)
         recorded = _read_json_line(experimenter, "trial", 120.0, log)
         lab = bed.hosts["lab"]
         maddr = ["ip", "-n", lab.netns, "maddr", "show", "dev", lab.interface]
