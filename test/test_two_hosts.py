@@ -56,17 +56,20 @@ ROBOT_AHEAD_NS = 1_500_000_000
 # runs of one trial are two physical runs: the twin paces MuJoCo against the wall clock and
 # takes the driver's goals when they arrive, the planner's start and stop come through
 # service calls, so even two runs on ONE host differ. Measured on this machine (2 CPUs shared
-# with other test runs; docs/two_machines.md, "Measured"), nine runs of this trial (five on
-# one host, four across hosts): r_true 0.24-0.40 m, r 2-20 %, phi 5-19 deg, theta 5-21 deg,
-# APE 0.026-0.072 m; the largest difference of a two-host run from a one-host run was r 12
-# points, phi 13.7 deg, theta 16.5 deg, APE 0.037 m. The tolerance is that spread, i.e. wide:
-# it says the split does not change the errors by more than two physical runs differ. It is too
-# wide to see a 1.5 s clock offset on an independent run (one run: r 23 % unaligned against
-# 14 % on one host): the offset test compares the raw and the aligned evaluation of the same
-# bag instead. r_true is printed, not compared: it follows how long the gait ran between two
-# service calls. The tight comparison is the robot's own recording of the same run
+# with other test runs; docs/two_machines.md, "Measured"), 13 runs of this trial (seven on
+# one host, six across hosts, aligned): r_true 0.22-0.40 m, r 2-20 %, phi 3-19 deg,
+# APE 0.026-0.072 m; the largest difference of a two-host run from a one-host run of the
+# same test run or another was r 12 points, phi 13.7 deg, APE 0.037 m. The tolerance is that
+# spread, i.e. wide: it says the split changes the errors by no more than two physical runs
+# differ. It is too wide to see a 1.5 s clock offset on an independent run (one run: r 23 %
+# unaligned against 14 % on one host): the offset test counts, on the same bag raw and
+# aligned, the joint states `evaluate` pairs with the truth instead. r_true is printed, not
+# compared: it follows how long the gait ran between two service calls. The tight
+# comparison is the robot's own recording of the same run
 # (test_sidewinding_across_robot_motive_and_lab): identical messages, identical errors.
-TOLERANCE = {"r_pct": 15.0, "phi_deg": 15.0, "theta_deg": 20.0, "ape_rmse_m": 0.04}
+TOLERANCE = {"r_pct": 15.0, "phi_deg": 15.0, "ape_rmse_m": 0.04}
+# theta (the heading change's error) is printed, not compared: over independent runs it
+# spread over 1.6-30.6 deg (one host 3.4-13.3), more than anything the split could add.
 
 
 def _domain_range() -> tuple[int, int]:
@@ -120,8 +123,9 @@ def _evaluate(cmd_prefix: list[str], bag: Path, out: Path, check: bool = True) -
 
 
 def _errors(row: dict) -> dict[str, float]:
-    """The compared figures of an ``evaluate`` row, and the true displacement (printed)."""
-    return {"r_true_m": float(row["measured"]["r"]), **{k: float(row[k]) for k in TOLERANCE}}
+    """The compared figures of an ``evaluate`` row, the true displacement and theta (printed)."""
+    shown = {"r_true_m": float(row["measured"]["r"]), "theta_deg": float(row["theta_deg"])}
+    return {**shown, **{k: float(row[k]) for k in TOLERANCE}}
 
 
 def _compare(name: str, row: dict, reference: dict) -> None:
@@ -442,9 +446,14 @@ def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
     row = _evaluate(bed.command("lab", []), aligned, tmp_path / "evaluate.json")
     _compare("two hosts, robot clock +1.5 s, aligned", row, one_host["row"])
     # The raw bag is the same run evaluated on mismatched stamps: joint states beyond the
-    # truth's span are dropped and the rest are paired with the truth 1.5 s later, so about
-    # half of the motion is lost (a deterministic consequence on this one run; the
+    # truth's span are dropped (about 1.5 s of the ~3.2 s) and the rest are paired with the
+    # truth 1.5 s later; `evaluate` says nothing. Counted on the bags themselves (the
     # independent one-host run is too different from run to run to show it, see TOLERANCE).
-    if not isinstance(raw, str):
-        r_raw, r_aligned = _errors(raw)["r_true_m"], _errors(row)["r_true_m"]
-        assert r_raw < 0.8 * r_aligned, f"raw r_true {r_raw:.3f} m, aligned {r_aligned:.3f} m"
+    from articulated_description import actuated_joint_names
+    from virtual_chassis_odom import read_trial
+
+    names = actuated_joint_names("snake16")
+    kept = len(read_trial(bag, names).trial.stamps_ns)
+    full = len(read_trial(aligned, names).trial.stamps_ns)
+    print(f"joint states evaluated: raw {kept}, aligned {full}")
+    assert kept < 0.75 * full, (kept, full)
