@@ -17,9 +17,12 @@ shared-memory transport is switched off (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``): 
 machine it would carry the data through /dev/shm past the test network; two real computers
 cannot use it anyway. The test checks that the data crossed the veth links (byte counters).
 
-The reference is the same trial on one host, started as ``make demo`` does
-(``robot_sim.stack``, loopback, ``LOCALHOST``). The same trial spec runs on both set-ups and
-``evaluate`` must give the same errors within ``TOLERANCE`` (why that tolerance: below).
+"The same errors as the same trial on one host": the robot host records the same run as
+the lab (``two_hosts_trial.py record``); the lab's bag must hold the robot's messages byte
+for byte and ``evaluate`` must give identical errors (rel. 1e-9). An independent run of the
+same trial spec on one host, started as ``make demo`` does (``robot_sim.stack``, loopback,
+``LOCALHOST``), is run and printed beside it, not asserted: two physical runs of one trial
+differ by more than the split could (``RUN_TO_RUN_SPREAD``, below).
 
 Needs root and ``ip netns``; skipped with the reason elsewhere, never under ``CI=true``.
 """
@@ -51,25 +54,20 @@ GAIT_S = 3.0  # gait time of the trial (s), as test_whole_stack.py's
 # joint states and the truth still overlap and `evaluate` runs, silently on mismatched data.
 ROBOT_AHEAD_NS = 1_500_000_000
 
-# Same trial on two set-ups: what may differ. Errors of eq. 17-20 as `evaluate` prints them
-# (r in %, phi and theta in degrees), APE in metres, and the true displacement r_true. Two
-# runs of one trial are two physical runs: the twin paces MuJoCo against the wall clock and
-# takes the driver's goals when they arrive, the planner's start and stop come through
+# An independent run of the same trial: what differs. Errors of eq. 17-20 as `evaluate`
+# prints them (r in %, phi and theta in degrees), APE in metres, the true displacement r_true.
+# Two runs of one trial are two physical runs: the twin paces MuJoCo against the wall clock
+# and takes the driver's goals when they arrive, the planner's start and stop come through
 # service calls, so even two runs on ONE host differ. Measured on this machine (2 CPUs shared
-# with other test runs; docs/two_machines.md, "Measured"), 13 runs of this trial (seven on
-# one host, six across hosts, aligned): r_true 0.22-0.40 m, r 2-20 %, phi 3-19 deg,
-# APE 0.026-0.072 m; the largest difference of a two-host run from a one-host run of the
-# same test run or another was r 12 points, phi 13.7 deg, APE 0.037 m. The tolerance is that
-# spread, i.e. wide: it says the split changes the errors by no more than two physical runs
-# differ. It is too wide to see a 1.5 s clock offset on an independent run (one run: r 23 %
-# unaligned against 14 % on one host): the offset test counts, on the same bag raw and
-# aligned, the joint states `evaluate` pairs with the truth instead. r_true is printed, not
-# compared: it follows how long the gait ran between two service calls. The tight
-# comparison is the robot's own recording of the same run
-# (test_sidewinding_across_robot_motive_and_lab): identical messages, identical errors.
-TOLERANCE = {"r_pct": 15.0, "phi_deg": 15.0, "ape_rmse_m": 0.04}
-# theta (the heading change's error) is printed, not compared: over independent runs it
-# spread over 1.6-30.6 deg (one host 3.4-13.3), more than anything the split could add.
+# with other test runs; docs/two_machines.md, "Measured"), 15 runs: on one host alone r_true
+# 0.24-0.37 m, r 8-14 %, phi 3-18 deg, theta 3-13 deg; across hosts (aligned) r_true
+# 0.11-0.40 m, r 2-20 %, phi 5-35 deg, theta 2-34 deg. Largest differences seen between a
+# two-host and a one-host run (below): beyond them the print says so. A tolerance that wide
+# asserts nothing a split could break (a 1.5 s clock offset stayed inside it once: r 23 %
+# against 14 %), one any tighter fails on physics alone; so the equality asserted is the
+# same run's (above), and the offset test counts the joint states `evaluate` pairs with the
+# truth on the same bag, raw against aligned.
+RUN_TO_RUN_SPREAD = {"r_pct": 15.0, "phi_deg": 20.0, "theta_deg": 25.0, "ape_rmse_m": 0.04}
 
 
 def _domain_range() -> tuple[int, int]:
@@ -123,16 +121,17 @@ def _evaluate(cmd_prefix: list[str], bag: Path, out: Path, check: bool = True) -
 
 
 def _errors(row: dict) -> dict[str, float]:
-    """The compared figures of an ``evaluate`` row, the true displacement and theta (printed)."""
+    """The printed figures of an ``evaluate`` row (``r_true_m``: the true displacement)."""
     shown = {"r_true_m": float(row["measured"]["r"]), "theta_deg": float(row["theta_deg"])}
-    return {**shown, **{k: float(row[k]) for k in TOLERANCE}}
+    return {**shown, **{k: float(row[k]) for k in RUN_TO_RUN_SPREAD}}
 
 
 def _compare(name: str, row: dict, reference: dict) -> None:
+    """Print a two-host row beside the independent one-host run (not asserted: see above)."""
     a, b = _errors(row), _errors(reference)
     print(f"{name}: " + ", ".join(f"{k} {a[k]:.3f} (one host {b[k]:.3f})" for k in a))
-    off = {k: (a[k], b[k]) for k in TOLERANCE if abs(a[k] - b[k]) > TOLERANCE[k]}
-    assert not off, f"{name}: errors differ from one host beyond {TOLERANCE}: {off}"
+    off = {k: (a[k], b[k]) for k, d in RUN_TO_RUN_SPREAD.items() if abs(a[k] - b[k]) > d}
+    print(f"{name}: beyond the run-to-run spread {RUN_TO_RUN_SPREAD}: {off or 'nothing'}")
 
 
 def _stamped(bag: Path) -> dict[str, dict[int, bytes]]:
@@ -448,7 +447,7 @@ def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
     # The raw bag is the same run evaluated on mismatched stamps: joint states beyond the
     # truth's span are dropped (about 1.5 s of the ~3.2 s) and the rest are paired with the
     # truth 1.5 s later; `evaluate` says nothing. Counted on the bags themselves (the
-    # independent one-host run is too different from run to run to show it, see TOLERANCE).
+    # independent one-host run is too different from run to run to show it, see RUN_TO_RUN_SPREAD).
     from articulated_description import actuated_joint_names
     from virtual_chassis_odom import read_trial
 
