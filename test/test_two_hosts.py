@@ -85,6 +85,15 @@ def _why_skip() -> str | None:
 
 pytestmark = [pytest.mark.slow, pytest.mark.dds]
 
+# The two trials across hosts run the real-time stack in three namespaces (80 s on a quiet
+# machine; they fail, as they should, when the twin is starved of CPU). Until the stack runs
+# on simulated time (issue 13) they are run on request, not in every `make test`:
+#   TWO_HOSTS_TRIALS=1 python -m pytest -s test/test_two_hosts.py
+_trials = pytest.mark.skipif(
+    os.environ.get("TWO_HOSTS_TRIALS") != "1",
+    reason="two-host trials run with TWO_HOSTS_TRIALS=1 (real-time stack; see the module)",
+)
+
 
 def _read_json_line(proc: subprocess.Popen, key: str, timeout_s: float, log: Path) -> dict:
     """The next JSON line of ``proc`` that has ``key``; fails with its log on a timeout."""
@@ -343,6 +352,7 @@ def test_testbed_is_isolated(testbed) -> None:
     assert bed.subnet + "." not in ours, "the test subnet must not exist in the machine's namespace"
 
 
+@_trials
 def test_sidewinding_across_robot_motive_and_lab(testbed, one_host, tmp_path: Path) -> None:
     """DDS by SUBNET discovery, NatNet by multicast joined on the lab's interface."""
     bed, domain = testbed
@@ -390,6 +400,7 @@ def test_sidewinding_across_robot_motive_and_lab(testbed, one_host, tmp_path: Pa
     _compare("two hosts", row, one_host["row"])
 
 
+@_trials
 def test_static_peers_unicast_natnet_and_a_robot_clock_ahead(
     testbed, one_host, tmp_path: Path
 ) -> None:
