@@ -14,8 +14,8 @@ dynamixel_driver:
     probe_interval_s: 1.0       # how often a stale servo is asked again
     reopen_interval_s: 0.5      # how often a lost port is reopened
     diagnostics_rate_hz: 1.0
-    reject_out_of_limits: true
-    late_trajectory_s: 1.0      # ended at most this long before it arrived: go to its last point  # false: clamp out-of-limit points (and log an error)
+    reject_out_of_limits: true  # false: clamp out-of-limit points (and log an error)
+    late_trajectory_s: 1.0      # ended at most this long before it arrived: go to its last point
     velocity_scale: 1.0         # of each joint's limit: min(URDF velocity, servo no-load speed)
     acceleration_limit_rad_s2: 0.0  # 0 = none (the servos have no acceleration control)
     status_interval_s: 0.1      # one servo's status read per interval, round robin
