@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
+
+from virtual_chassis_odom.bags import raw_messages, write_raw_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = ROOT / "test" / "fixtures" / "sidewinding_replay"
@@ -29,24 +30,6 @@ PARAMS = INSTALL / "share" / "virtual_chassis_odom" / "config" / "snake16.yaml"
 POSE_TOPIC = "/mocap/snake16/pose"
 
 
-def _raw_messages(topic: str) -> list[tuple[int, bytes]]:
-    with AnyReader([FIXTURE]) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        return [(ts, bytes(raw)) for _, ts, raw in reader.messages(connections=conns)]
-
-
-def _write_bag(path: Path, topics: dict[str, tuple[str, list[tuple[int, bytes]]]]) -> None:
-    from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    with Writer(path, version=9) as writer:
-        for topic, (msgtype, messages) in topics.items():
-            conn = writer.add_connection(topic, msgtype, typestore=store)
-            for ts, raw in messages:
-                writer.write(conn, ts, raw)
-
-
 @pytest.mark.dds
 def test_replayed_bag_gives_the_offline_odometry(rclpy_context, tmp_path: Path) -> None:
     from nav_msgs.msg import Odometry
@@ -55,7 +38,7 @@ def test_replayed_bag_gives_the_offline_odometry(rclpy_context, tmp_path: Path) 
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    joint_states = _raw_messages("/joint_states")
+    joint_states = raw_messages(FIXTURE, "/joint_states")
     assert len(joint_states) > 50, "the fixture should hold a whole gait cycle"
     node_proc = subprocess.Popen(
         [str(NODE), "--ros-args", "--params-file", str(PARAMS)],
@@ -93,11 +76,11 @@ def test_replayed_bag_gives_the_offline_odometry(rclpy_context, tmp_path: Path) 
     assert len(received) == len(joint_states), "one odometry message per joint state"
 
     replayed = tmp_path / "sidewinding_replayed"
-    _write_bag(
+    write_raw_bag(
         replayed,
         {
             "/joint_states": ("sensor_msgs/msg/JointState", joint_states),
-            POSE_TOPIC: ("geometry_msgs/msg/PoseStamped", _raw_messages(POSE_TOPIC)),
+            POSE_TOPIC: ("geometry_msgs/msg/PoseStamped", raw_messages(FIXTURE, POSE_TOPIC)),
             "/odom": ("nav_msgs/msg/Odometry", received),
         },
     )

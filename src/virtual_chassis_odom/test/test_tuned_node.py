@@ -29,6 +29,7 @@ from virtual_chassis_odom import (
     odometry_from_joint_trajectory,
     write_trial_bag,
 )
+from virtual_chassis_odom.bags import raw_messages, write_raw_bag
 from virtual_chassis_odom.synthetic import sidewinding, slithering
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -66,26 +67,6 @@ def write_bags(folder: Path) -> None:
             write_trial_bag(folder / f"{gait}_{k}", stamps, NAMES, q, world)
 
 
-def _raw(bag: Path, topic: str) -> list[tuple[int, bytes]]:
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([bag]) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        return [(ts, bytes(raw)) for _, ts, raw in reader.messages(connections=conns)]
-
-
-def _write_raw_bag(path: Path, topics: dict[str, tuple[str, list[tuple[int, bytes]]]]) -> None:
-    from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    with Writer(path, version=9) as writer:
-        for topic, (msgtype, messages) in topics.items():
-            conn = writer.add_connection(topic, msgtype, typestore=store)
-            for ts, raw in messages:
-                writer.write(conn, ts, raw)
-
-
 @pytest.mark.dds
 def test_readme_path_from_bags_to_a_tuned_node(rclpy_context, tmp_path: Path) -> None:
     from nav_msgs.msg import Odometry
@@ -119,7 +100,7 @@ def test_readme_path_from_bags_to_a_tuned_node(rclpy_context, tmp_path: Path) ->
 
     # The node, as the README starts it, fed the held-out sidewinding bag's joint states.
     held_out = tmp_path / "bags" / "sidewind_3"
-    joint_states = _raw(held_out, "/joint_states")
+    joint_states = raw_messages(held_out, "/joint_states")
     proc = subprocess.Popen(
         node_cmd,
         cwd=tmp_path,
@@ -163,13 +144,13 @@ def test_readme_path_from_bags_to_a_tuned_node(rclpy_context, tmp_path: Path) ->
     assert len(received) == len(joint_states), "one odometry message per joint state"
 
     replayed = tmp_path / "sidewind_replayed"
-    _write_raw_bag(
+    write_raw_bag(
         replayed,
         {
             "/joint_states": ("sensor_msgs/msg/JointState", joint_states),
             "/mocap/snake16/pose": (
                 "geometry_msgs/msg/PoseStamped",
-                _raw(held_out, "/mocap/snake16/pose"),
+                raw_messages(held_out, "/mocap/snake16/pose"),
             ),
             "/odom": ("nav_msgs/msg/Odometry", received),
         },

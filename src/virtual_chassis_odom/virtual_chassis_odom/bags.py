@@ -31,7 +31,9 @@ __all__ = [
     "BagTrial",
     "gait_from_name",
     "joint_input_from_config",
+    "raw_messages",
     "read_trial",
+    "write_raw_bag",
     "write_trial_bag",
     "yaw_from_quaternion",
 ]
@@ -54,6 +56,28 @@ def _typestore():
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_JAZZY)
+
+
+def raw_messages(bag: Path | str, topic: str) -> list[tuple[int, bytes]]:
+    """``(receive time ns, serialised CDR bytes)`` of every message on ``topic``, in order
+    (for replaying a bag's bytes unchanged, e.g. into a node over DDS)."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [(ts, bytes(raw)) for _, ts, raw in reader.messages(connections=conns)]
+
+
+def write_raw_bag(path: Path | str, topics: dict[str, tuple[str, list[tuple[int, bytes]]]]) -> None:
+    """A rosbag2 (format 9) of already serialised messages: ``{topic: (type, [(ns, bytes)])}``."""
+    from rosbags.rosbag2 import Writer
+
+    store = _typestore()
+    with Writer(Path(path), version=9) as writer:
+        for topic, (msgtype, messages) in topics.items():
+            conn = writer.add_connection(topic, msgtype, typestore=store)
+            for ts, raw in messages:
+                writer.write(conn, ts, raw)
 
 
 def yaw_from_quaternion(x, y, z, w) -> np.ndarray:
