@@ -54,7 +54,7 @@ import threading
 import time
 import tty
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -694,6 +694,15 @@ class ServoBusEmulator:
         self.rx_log: deque[P.Packet] = deque(maxlen=1000)  #: packets received, newest last
         self.packets_received = 0
         self.replies_sent = 0
+        #: Called after each packet is handled (replies computed, not yet sent), with the
+        #: bus lock held: ``on_access(reads, writes)``, each a list of ``(id, address,
+        #: length)``, one per servo the packet addressed (READ, SYNC READ, BULK READ; WRITE,
+        #: SYNC WRITE; answered or not). A simulator uses it to follow the host's bus cycles
+        #: (robot_sim's lockstep clock).
+        self.on_access: Callable[[list[Access], list[Access]], None] | None = None
+        #: False: answer at once, without waiting each servo's Return Delay Time (a
+        #: simulator in lockstep, whose time does not pass while the host waits for replies)
+        self.return_delays = True
 
     # ---------------------------------------------------------------- configuration
     @property
@@ -937,10 +946,14 @@ class ServoBusEmulator:
             r = s.handle(pkt, broadcast=False) if s else None
             if r is not None:
                 replies.append((s, r))  # type: ignore[arg-type]
+        if self.on_access is not None and pkt.valid:
+            reads, writes = _accesses(pkt)
+            if reads or writes:
+                self.on_access(reads, writes)
         times, self._bus_free = reply_times(
             arrival,
             len(pkt.raw),
-            [(s.get("return_delay_time"), len(r)) for s, r in replies],
+            [(s.get("return_delay_time") if self.return_delays else 0, len(r)) for s, r in replies],
             bus_free=self._bus_free,
             baud_rate=self.baud_rate if self.baud_timing else None,
         )
@@ -968,6 +981,42 @@ class ServoBusEmulator:
             s = self._find(servos, body[k])
             if s is not None and s.responsive and s.powered:
                 s.host_write(address, body[k + 1 : k + 1 + length])
+
+
+Access = tuple[int, int, int]  #: (servo id, address, length) of one read or write
+
+
+def _accesses(pkt: P.Packet) -> tuple[list[Access], list[Access]]:
+    """The servos a packet reads and writes: ``(id, address, length)`` each."""
+    inst, prm, p2 = pkt.instruction, pkt.params, pkt.protocol == 2.0
+    head = 4 if p2 else 2  # address and length: 2 bytes each in Protocol 2.0, 1 in 1.0
+
+    def start(k: int = 0) -> tuple[int, int]:
+        if p2:
+            return prm[k] | prm[k + 1] << 8, prm[k + 2] | prm[k + 3] << 8
+        return prm[k], prm[k + 1]
+
+    unicast = pkt.id != P.BROADCAST_ID
+    if inst == P.INST_READ and unicast and len(prm) >= head:
+        return [(pkt.id, *start())], []
+    if inst == P.INST_WRITE and unicast and len(prm) > head // 2:
+        address = prm[0] | prm[1] << 8 if p2 else prm[0]
+        return [], [(pkt.id, address, len(prm) - head // 2)]
+    if inst == P.INST_SYNC_WRITE and not unicast and len(prm) >= head:
+        address, length = start()
+        body = prm[head:]
+        return [], [(body[k], address, length) for k in range(0, len(body) - length, length + 1)]
+    if not p2 or unicast:
+        return [], []
+    if inst == P.INST_SYNC_READ and len(prm) >= 4:
+        address, length = start()
+        return [(dxl_id, address, length) for dxl_id in prm[4:]], []
+    if inst == P.INST_BULK_READ:
+        return [
+            (prm[k], prm[k + 1] | prm[k + 2] << 8, prm[k + 3] | prm[k + 4] << 8)
+            for k in range(0, len(prm) - 4, 5)
+        ], []
+    return [], []
 
 
 @contextlib.contextmanager

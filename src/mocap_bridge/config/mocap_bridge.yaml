@@ -21,6 +21,7 @@ mocap_bridge:
     clock_window_s: 2.0
     clock_step_threshold_s: 0.005
     clock_step_frames: 10
+    server_clock_is_ros_time: false  # true: a simulator stamps frames on the ROS clock (/clock)
     max_system_latency_s: 0.25
     record_path: ""                 # bag directory for this trial; empty = no recording
     record_topics: ["/joint_states", "/odom"]   # "name" or "name:pkg/msg/Type"

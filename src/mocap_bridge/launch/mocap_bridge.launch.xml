@@ -15,6 +15,7 @@
   <arg name="rigid_body" default="" description="the one rigid body to publish, by its Motive name, on /mocap/NAME/pose (empty: every tracked body)"/>
   <arg name="record_path" default="" description="bag directory to record this trial into (empty: no recording)"/>
   <arg name="use_sim_time" default="false" description="take time from /clock instead of the system clock"/>
+  <arg name="server_clock_is_ros_time" default="false" description="true: the NatNet server stamps frames on the ROS clock (a simulator publishing /clock); false: Motive's clock, offset estimated"/>
   <!-- An empty list cannot be a launch parameter value: with no rigid_body the file's rigid_bodies stays. -->
   <group if="$(equals x$(var rigid_body) x)">
     <node pkg="mocap_bridge" exec="mocap_bridge_node" name="mocap_bridge" output="screen">
@@ -27,6 +28,7 @@
       <param name="data_port" value="$(var data_port)"/>
       <param name="record_path" value="$(var record_path)"/>
       <param name="use_sim_time" value="$(var use_sim_time)"/>
+      <param name="server_clock_is_ros_time" value="$(var server_clock_is_ros_time)"/>
     </node>
   </group>
   <group unless="$(equals x$(var rigid_body) x)">
@@ -41,6 +43,7 @@
       <param name="rigid_bodies" value="[$(var rigid_body)]"/>
       <param name="record_path" value="$(var record_path)"/>
       <param name="use_sim_time" value="$(var use_sim_time)"/>
+      <param name="server_clock_is_ros_time" value="$(var server_clock_is_ros_time)"/>
     </node>
   </group>
 </launch>

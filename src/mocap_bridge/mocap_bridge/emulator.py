@@ -20,13 +20,14 @@ Example
 from __future__ import annotations
 
 import contextlib
+import math
 import select
 import socket
 import struct
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,6 +122,11 @@ class NatNetServerEmulator:
         0 or 1 (never routed).
     client_timeout_s : float
         A unicast client that sends nothing (no keep-alive) for this long is dropped.
+    clock_ns : callable, optional
+        The server's clock (ns), for a simulator that owns time: frame timestamps and the
+        high-resolution stamps are read from it (no offset, no drift), and frames are sent
+        only by :meth:`stream_frame` (the simulator calls it at each frame's simulated
+        instant), not by the emulator's own timer.
     """
 
     def __init__(
@@ -140,6 +146,7 @@ class NatNetServerEmulator:
         application_version: tuple[int, int, int, int] = (3, 1, 0, 0),
         multicast_ttl: int = 1,
         client_timeout_s: float = 10.0,
+        clock_ns: Callable[[], int] | None = None,
     ) -> None:
         self.version = parse_version(version)
         if not rate_hz > 0:
@@ -176,6 +183,9 @@ class NatNetServerEmulator:
         # the emulated server clock starts at an arbitrary value, unrelated to ours
         self._tick_base = 123_456_789_000
         self._t0_ns = time.perf_counter_ns()
+        self._server_clock = clock_ns
+        if clock_ns is not None:  # the simulated clock: ticks are its ns, from zero
+            self._tick_base = self._t0_ns = 0
         #: Rate error of the emulated server clock, parts per million (a drifting clock).
         self.clock_drift_ppm = 0.0
         self._faults: list[tuple[int, int | None, int]] = []
@@ -323,8 +333,10 @@ class NatNetServerEmulator:
 
     def frame_packet(self, frame_number: int | None = None) -> bytes:
         """Build the ``NAT_FRAMEOFDATA`` packet for the current poses (also used by benchmarks)."""
-        perf = time.perf_counter_ns()
-        wall = time.time_ns()
+        if self._server_clock is not None:
+            perf = wall = self._server_clock()
+        else:
+            perf, wall = time.perf_counter_ns(), time.time_ns()
         with self._lock:
             if frame_number is None:
                 self._frame_number += 1
@@ -434,7 +446,8 @@ class NatNetServerEmulator:
     def _run(self) -> None:
         assert self._sock is not None
         period = 1.0 / self.rate_hz
-        next_frame = time.monotonic()
+        # with the simulator's clock, frames come from stream_frame(): only commands here
+        next_frame = math.inf if self._server_clock is not None else time.monotonic()
         while not self._stop.is_set():
             now = time.monotonic()
             if now >= next_frame:
@@ -445,7 +458,7 @@ class NatNetServerEmulator:
                     self._stream()
                 continue
             try:
-                ready, _, _ = select.select([self._sock], [], [], next_frame - now)
+                ready, _, _ = select.select([self._sock], [], [], min(next_frame - now, 0.1))
             except (OSError, ValueError):
                 break
             if ready:
@@ -459,6 +472,11 @@ class NatNetServerEmulator:
     def _stream(self) -> None:
         if self._send_frame_packet(self.frame_packet()):
             self._frames_sent += 1
+
+    def stream_frame(self) -> None:
+        """Send one frame of the current poses now (with ``clock_ns``: the simulator's frame)."""
+        if self._thread is not None and not self._paused:
+            self._stream()
 
     def _send_frame_packet(self, packet: bytes) -> bool:
         try:

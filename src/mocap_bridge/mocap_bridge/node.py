@@ -83,6 +83,9 @@ PARAMS = (
     Param("clock_step_frames", 10, "frames that establish the clock offset at start (over at "
           "least a quarter of clock_window_s) and that must agree to accept a clock step",
           range=(2, 1000), read_only=True),
+    Param("server_clock_is_ros_time", False, "true: the NatNet server stamps its frames on "
+          "this node's ROS clock (a simulator that publishes /clock, with use_sim_time), so no "
+          "offset is estimated; false: Motive's own clock, offset estimated", read_only=True),
     Param("max_system_latency_s", 0.25, "frames whose Motive latency (mid-exposure to "
           "transmit) is negative or above this are rejected", range=(0.001, 5.0),
           read_only=True),
@@ -219,6 +222,7 @@ class MocapBridgeNode(Node):
                 step_threshold_ns=int(v["clock_step_threshold_s"] * 1e9),
                 step_frames=v["clock_step_frames"],
                 max_system_latency_ns=int(v["max_system_latency_s"] * 1e9),
+                server_clock_is_local=v["server_clock_is_ros_time"],
             ),
         )
         self.receiver = NatNetReceiver(

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 __all__ = ["CaptureClock", "ClockConfig", "ns_from_ticks"]
 
@@ -77,6 +77,10 @@ class ClockConfig:
     step_frames: int = 10
     max_slope: float = 1e-2
     max_system_latency_ns: int = 250_000_000
+    #: The server stamps frames on the local clock itself (a simulator that owns the ROS
+    #: clock, ``use_sim_time``): the offset is zero by construction and not estimated; a
+    #: frame whose mid-exposure lies more than ``window_ns`` from its arrival is rejected.
+    server_clock_is_local: bool = False
 
     @property
     def start_ns(self) -> int:
@@ -108,13 +112,7 @@ class CaptureClock:
     ) -> None:
         cfg = config or ClockConfig()
         if window_ns is not None:
-            cfg = ClockConfig(
-                int(window_ns),
-                cfg.step_threshold_ns,
-                cfg.step_frames,
-                cfg.max_slope,
-                cfg.max_system_latency_ns,
-            )
+            cfg = replace(cfg, window_ns=int(window_ns))
         self.config = cfg
         self.frequency_hz = int(clock_frequency_hz)
         # (arrival_ns, offset_ns), offsets increasing: front is the window minimum
@@ -188,6 +186,16 @@ class CaptureClock:
                 f"{cfg.max_system_latency_ns / 1e6:g}] ms"
             )
             return None
+        if cfg.server_clock_is_local:
+            self._estimate = 0
+            if abs(mid_ns - arrival_ns) > cfg.window_ns:
+                self.rejected["skew"] = self.rejected.get("skew", 0) + 1
+                self.last_rejection = (
+                    f"mid-exposure {(mid_ns - arrival_ns) / 1e9:+.3f} s from its arrival on the "
+                    "shared clock"
+                )
+                return None
+            return mid_ns
         offset = arrival_ns - transmit_ns
         est = self._estimate
         thr = cfg.step_threshold_ns

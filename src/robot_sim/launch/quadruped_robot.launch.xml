@@ -33,6 +33,7 @@
   <arg name="autostart" default="false" description="true: the planner walks at once; false: it holds the first shape until ~/start"/>
   <arg name="record_path" default="" description="bag directory the mocap bridge records the trial into (empty: no recording)"/>
   <arg name="use_sim_time" default="false" description="every node takes time from /clock instead of the system clock"/>
+  <arg name="mocap_clock_is_ros_time" default="$(var use_sim_time)" description="true: the NatNet server stamps frames on the ROS clock (the twin in lockstep); default: as use_sim_time"/>
   <include file="$(find-pkg-share dynamixel_driver)/launch/dynamixel_driver.launch.xml">
     <arg name="robot" value="$(var robot)"/>
     <arg name="sim" value="$(var sim)"/>
@@ -57,6 +58,7 @@
     <arg name="rigid_body" value="$(var rigid_body)"/>
     <arg name="record_path" value="$(var record_path)"/>
     <arg name="use_sim_time" value="$(var use_sim_time)"/>
+    <arg name="server_clock_is_ros_time" value="$(var mocap_clock_is_ros_time)"/>
   </include>
   <include file="$(find-pkg-share gait_planner)/launch/gait_planner.launch.xml">
     <arg name="params_file" value="$(var planner_params_file)"/>

@@ -83,26 +83,33 @@ def run_trial(runner, twin: TwinProcess, spec: TrialSpec, bag: Path) -> Recorded
     return runner.record_gait(bag, spec.duration, lead_s=TRIAL_LEAD_S)
 
 
-def run_snake_trials(plan: list[TrialSpec], out: Path, say: Progress) -> dict:
-    """Run every trial of ``plan`` on the twin through the whole stack; bag per trial."""
+def run_snake_trials(
+    plan: list[TrialSpec], out: Path, say: Progress, config: TwinConfig | None = None
+) -> dict:
+    """Run every trial of ``plan`` on the twin (``config``, default the snake's lockstep
+    twin) through the whole stack; bag per trial."""
+    config = config or TwinConfig.for_robot("snake16")
     from robot_sim.ros_trials import TrialRunner  # rclpy only when trials run
 
     bags, logs = out / "bags", out / "logs"
     bags.mkdir(parents=True, exist_ok=True)
     logs.mkdir(parents=True, exist_ok=True)
     names = actuated_joint_names("snake16")
-    info: dict = {"trials": []}
+    info: dict = {"clock": config.clock, "pacing": config.real_time_factor, "trials": []}
+    t_wall = time.monotonic()
     say("starting the snake's digital twin (MuJoCo, 16 emulated AX-12A, NatNet 4.1 at 120 Hz)")
-    with TwinProcess(TwinConfig(), log_path=str(logs / "twin.log")) as twin:
+    with TwinProcess(config, log_path=str(logs / "twin.log")) as twin:
         say(f"starting driver, odometry, mocap bridge, gait planner (servo port {twin.port_name})")
-        with Stack(snake_stack(twin.port_name), logs) as stack:
-            runner = TrialRunner(names)
+        lockstep = config.clock == "lockstep"
+        with Stack(snake_stack(twin.port_name, sim_time=lockstep), logs) as stack:
+            runner = TrialRunner(names, twin=twin if lockstep else None)
             try:
                 runner.wait_for_stack(timeout_s=90.0)
                 say("stack up: /joint_states, /odom and /mocap/snake16/pose are flowing")
                 for i, spec in enumerate(plan, start=1):
                     counts, attempts = {}, 0
-                    while attempts < MAX_ATTEMPTS:
+                    # too few messages: run again on the wall clock; lockstep does not starve
+                    while attempts < (1 if lockstep else MAX_ATTEMPTS):
                         attempts += 1
                         counts = run_trial(runner, twin, spec, bags / spec.name).counts
                         stack.check()
@@ -134,6 +141,10 @@ def run_snake_trials(plan: list[TrialSpec], out: Path, say: Progress) -> dict:
                         f"{counts['/joint_states']} joint states, {counts['/odom']} odometry, "
                         f"{counts['/mocap/snake16/pose']} mocap poses"
                     )
+                stats = twin.stats()
+                info["wall_time_s"] = round(time.monotonic() - t_wall, 1)
+                info["simulated_s"] = round(stats["clock_s"], 3)
+                info["lockstep_grace_steps"] = stats["lockstep_grace_steps"]
             finally:
                 runner.close()
     return info
@@ -162,13 +173,13 @@ def run_quadruped_design(out: Path, say: Progress, grid: int) -> dict:
     return json.loads((design_dir / "design.json").read_text())
 
 
-def record_fixture(path: Path, say: Progress) -> int:
+def record_fixture(path: Path, say: Progress, clock: dict | None = None) -> int:
     """One sidewinding cycle through the whole stack, kept as a bag at ``path``."""
     import tempfile
 
     spec = TrialSpec("sidewinding_replay", "sidewinding", 0.0, 1, 2.0, "test", 0)
     with tempfile.TemporaryDirectory() as tmp:
-        run_snake_trials([spec], Path(tmp), say)
+        run_snake_trials([spec], Path(tmp), say, TwinConfig.for_robot("snake16", **(clock or {})))
         if path.exists():
             shutil.rmtree(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -190,6 +201,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-snake", action="store_true")
     parser.add_argument("--skip-quadruped", action="store_true")
     parser.add_argument(
+        "--real-time",
+        action="store_true",
+        help="pace the lockstep twins to the wall clock, to watch them live (default: as "
+        "fast as the machine allows)",
+    )
+    parser.add_argument(
+        "--wall-clock",
+        action="store_true",
+        help="no simulated time: the twins run free in wall-clock time and the nodes keep "
+        "the system clock (results then depend on the machine's load)",
+    )
+    parser.add_argument(
         "--record-fixture",
         type=Path,
         metavar="BAG",
@@ -197,19 +220,25 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     say = Progress()
+    clock = {"clock": "wall", "real_time_factor": 1.0} if args.wall_clock else {}
+    if args.real_time and not args.wall_clock:
+        clock["real_time_factor"] = 1.0
     if args.record_fixture:
-        return record_fixture(args.record_fixture, say)
+        return record_fixture(args.record_fixture, say, clock)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     plan = trial_plan(args.trials_per_gait, args.seed, tuple(args.cycles), tuple(args.gaits))
     total_s = sum(s.duration for s in plan)
     say(
         f"{len(plan)} snake trials ({args.trials_per_gait} per gait, half held out), "
-        f"{total_s:.0f} s of gait in real time, then tuning, then the quadruped design"
+        f"{total_s:.0f} s of gait "
+        + ("in wall-clock time" if args.wall_clock else "in simulated time (lockstep)")
+        + ", then tuning, then the quadruped design"
     )
     results: dict = {"plan": [s.name for s in plan]}
     if not args.skip_snake:
-        results["run"] = run_snake_trials(plan, out, say)
+        snake = TwinConfig.for_robot("snake16", **clock)
+        results["run"] = run_snake_trials(plan, out, say, snake)
         say("scoring the odometry: tuning tau and delta on training trials, held-out errors")
         results["odometry"] = score_snake_trials(plan, out / "bags", out, say)
     if not args.skip_quadruped:
@@ -222,6 +251,7 @@ def main(argv: list[str] | None = None) -> int:
             out,
             say,
             gait_file=out / "quadruped" / "quadruped_gaits.yaml",
+            twin_config=TwinConfig.for_robot("quadruped", **clock),
         )
     report = write_report(results, out)
     say(f"report: {report} (and {out / 'report.json'})")

@@ -338,15 +338,21 @@ def run_quadruped_trials(
     )
     with TwinProcess(config, log_path=str(logs / "twin.log")) as twin:
         say(f"quadruped: starting driver, mocap bridge, gait planner (servo port {twin.port_name})")
-        with Stack(quadruped_stack(twin.port_name, str(gait_file), bridge), logs) as stack:
-            runner = QuadrupedTrialRunner(names, body=config.body_name)
+        lockstep = config.clock == "lockstep"
+        specs = quadruped_stack(twin.port_name, str(gait_file), bridge, sim_time=lockstep)
+        with Stack(specs, logs) as stack:
+            runner = QuadrupedTrialRunner(
+                names, body=config.body_name, twin=twin if lockstep else None
+            )
             try:
                 runner.wait_for_stack(timeout_s=stack_timeout_s)
                 say(f"quadruped: stack up, /joint_states and {pose_topic} flowing")
                 for name in gaits:
                     gait: QuadrupedGait = designed[name]
                     q0 = gait.joint_positions(sim.robot, np.array([0.0]))[0]
-                    for attempt in range(1, MAX_ATTEMPTS + 1):
+                    # a starved trial is run again on the wall clock; in lockstep a busy
+                    # machine only slows the run down
+                    for attempt in range(1, 1 + (1 if lockstep else MAX_ATTEMPTS)):
                         if (bags / name).exists():  # a re-run replaces the earlier bag
                             shutil.rmtree(bags / name)
                         rec = runner.run_gait(twin, name, q0, bags / name, cycles * period_s)
@@ -357,7 +363,11 @@ def run_quadruped_trials(
                             break
                         say(
                             f"quadruped {GAIT_LABELS[name]}: {thin} (the machine stalled); "
-                            + ("running it again" if attempt < MAX_ATTEMPTS else "keeping it")
+                            + (
+                                "running it again"
+                                if attempt < MAX_ATTEMPTS and not lockstep
+                                else "keeping it"
+                            )
                         )
                     r = analyse_trial(
                         data,

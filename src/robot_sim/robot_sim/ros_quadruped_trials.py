@@ -30,9 +30,16 @@ def quadruped_topics(body: str = "quadruped") -> dict[str, str]:
 class QuadrupedTrialRunner(TrialRunner):
     """:class:`TrialRunner` without odometry, recording the planner's trajectories too."""
 
-    def __init__(self, joint_names, body: str = "quadruped", domain_id: int | None = None):
+    def __init__(
+        self, joint_names, body: str = "quadruped", domain_id: int | None = None, twin=None
+    ):
+        """``twin``: the lockstep twin, as for :class:`TrialRunner`."""
         super().__init__(
-            joint_names, odometry=None, topics=quadruped_topics(body), domain_id=domain_id
+            joint_names,
+            odometry=None,
+            topics=quadruped_topics(body),
+            domain_id=domain_id,
+            twin=twin,
         )
 
     def run_gait(

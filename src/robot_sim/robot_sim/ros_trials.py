@@ -23,12 +23,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter as RclpyParameter
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -82,10 +84,21 @@ class TrialRunner:
         odometry: str | None = "/virtual_chassis_odom",
         topics: dict[str, str] | None = None,
         domain_id: int | None = None,
+        twin: Any = None,
     ) -> None:
+        """``twin``: the lockstep twin (anything with ``hold_at(clock_s)``, e.g. a
+        :class:`~robot_sim.twin_process.TwinProcess`) whose ``/clock`` the stack runs on:
+        the runner then takes its time from ``/clock`` too, and every wait (:meth:`spin_for`)
+        holds the twin at the simulated instant it ends at, so that what the runner does next
+        (start, stop, reset) happens at that exact instant. ``None``: wall-clock time."""
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = Node("trial_runner", context=self.context)
+        self.twin = twin
+        self.node = Node(
+            "trial_runner",
+            context=self.context,
+            parameter_overrides=[RclpyParameter("use_sim_time", value=twin is not None)],
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.joint_names = list(joint_names)
@@ -133,9 +146,21 @@ class TrialRunner:
 
     # ----------------------------------------------------------------- plumbing
     def spin_for(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=min(0.02, max(end - time.monotonic(), 0.0)))
+        """Spin for ``seconds`` of the stack's time (with a twin: simulated, and the twin is
+        held where they end)."""
+        if self.twin is None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                self.executor.spin_once(timeout_sec=min(0.02, max(end - time.monotonic(), 0.0)))
+            return
+        end_ns = self._clock.now().nanoseconds + round(seconds * 1e9)
+        self.twin.hold_at(end_ns * 1e-9)
+        # wall-clock bound: the slowest lockstep seen here is a few times slower than real time
+        self.spin_until(
+            lambda: self._clock.now().nanoseconds >= end_ns,
+            60.0 + 20.0 * seconds,
+            f"{seconds:g} s of simulated time",
+        )
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
         end = time.monotonic() + timeout_s

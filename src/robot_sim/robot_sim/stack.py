@@ -13,14 +13,14 @@ import os
 import signal
 import subprocess
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 from robot_sim.errors import SimError
 
-__all__ = ["NodeSpec", "NodeProcess", "Stack", "quadruped_stack", "snake_stack"]
+__all__ = ["NodeSpec", "NodeProcess", "Stack", "on_sim_time", "quadruped_stack", "snake_stack"]
 
 
 @dataclass(frozen=True)
@@ -134,10 +134,25 @@ class Stack:
 SIM_DRIVER_PARAMS = "config/{robot}_sim.yaml"
 
 
-def snake_stack(port: str, mocap: dict[str, str] | None = None) -> list[NodeSpec]:
+def on_sim_time(specs: list[NodeSpec]) -> list[NodeSpec]:
+    """``specs`` with every node on the twin's ``/clock`` (``use_sim_time``), and the mocap
+    bridge taking the twin's NatNet stamps as that clock's."""
+    out = []
+    for spec in specs:
+        overrides = {**spec.overrides, "use_sim_time": "true"}
+        if spec.package == "mocap_bridge":
+            overrides["server_clock_is_ros_time"] = "true"
+        out.append(replace(spec, overrides=overrides))
+    return out
+
+
+def snake_stack(
+    port: str, mocap: dict[str, str] | None = None, sim_time: bool = True
+) -> list[NodeSpec]:
     """The snake's nodes: driver on ``port``, odometry, mocap bridge (``mocap``: parameter
-    overrides, e.g. unicast and its ports), gait planner."""
-    return [
+    overrides, e.g. unicast and its ports), gait planner; ``sim_time``: on the lockstep
+    twin's clock (:func:`on_sim_time`)."""
+    specs = [
         NodeSpec(
             "dynamixel_driver",
             "dynamixel_driver_node",
@@ -153,25 +168,28 @@ def snake_stack(port: str, mocap: dict[str, str] | None = None) -> list[NodeSpec
             {"robot": "snake16", "gait": "sidewinding", "autostart": "false"},
         ),
     ]
+    return on_sim_time(specs) if sim_time else specs
 
 
 def quadruped_stack(
     port: str,
     gait_file: str | None = None,
     bridge_overrides: dict[str, str] | None = None,
+    sim_time: bool = True,
 ) -> list[NodeSpec]:
     """The quadruped's nodes: driver on ``port``, mocap bridge, gait planner (stopped).
 
     ``gait_file``: the planner's gait file (``None``: its package's
     ``config/quadruped_gaits.yaml``); ``bridge_overrides``: the bridge's NatNet settings
-    when the twin does not stream on Motive's defaults (``multicast``, ``command_port``, ...).
-    No odometry: the virtual chassis is the snake's.
+    when the twin does not stream on Motive's defaults (``multicast``, ``command_port``, ...);
+    ``sim_time``: on the lockstep twin's clock (:func:`on_sim_time`). No odometry: the
+    virtual chassis is the snake's.
     """
     planner = {"robot": "quadruped", "gait": "optimal", "autostart": "false"}
     if gait_file:
         planner["gait_file"] = str(gait_file)
     driver_params = SIM_DRIVER_PARAMS.format(robot="quadruped")
-    return [
+    specs = [
         NodeSpec("dynamixel_driver", "dynamixel_driver_node", driver_params, {"port": port}),
         NodeSpec(
             "mocap_bridge",
@@ -181,3 +199,4 @@ def quadruped_stack(
         ),
         NodeSpec("gait_planner", "gait_planner_node", "config/gait_planner.yaml", planner),
     ]
+    return on_sim_time(specs) if sim_time else specs

@@ -21,13 +21,17 @@ changes.
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
+import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
+import yaml
 
 from articulated_description import ServoMap, load_servo_map
 from dynamixel_driver.emulator import EmulatedServo, ServoBusEmulator
@@ -71,14 +75,26 @@ class TwinConfig:
     body_name: str = "snake16"
     body_id: int = 1
     marker_modules: tuple[int, ...] = (0, 5, 10, 15)
-    real_time_factor: float = 1.0
+    #: ``lockstep``: simulated time, advanced a control period at a time once the driver has
+    #: read every servo's feedback for the current one (the twin publishes it as ``/clock``);
+    #: ``wall``: free-running, paced to the wall clock (the nodes keep the system clock).
+    clock: str = "lockstep"
+    #: simulated s per wall s at most (``inf``: as fast as the stack allows; lockstep only)
+    real_time_factor: float = float("inf")
+    #: the driver's control period (s): one lockstep step (:meth:`for_robot` takes it from
+    #: the driver's ``config/<robot>_sim.yaml``; 0.025 s is the snake's 40 Hz)
+    control_period_s: float = 0.025
+    #: a step waits at most this long (wall s) for the driver's reads, then goes on (counted)
+    lockstep_grace_s: float = 0.5
 
     @classmethod
     def for_robot(cls, robot: str, **changes: object) -> TwinConfig:
-        """The defaults for ``robot`` (``snake16`` or ``quadruped``), with ``changes``."""
+        """The defaults for ``robot`` (``snake16`` or ``quadruped``), with ``changes``; the
+        lockstep period is the driver's control period on the twin (its
+        ``config/<robot>_sim.yaml``)."""
         if robot not in ROBOTS:
             raise ValueError(f"no twin for robot {robot!r}: {' or '.join(ROBOTS)}")
-        base = cls()
+        base = replace(cls(), control_period_s=driver_control_period_s(robot))
         if robot == "quadruped":
             base = replace(
                 base,
@@ -91,6 +107,15 @@ class TwinConfig:
                 marker_modules=(0, 1, 2),
             )
         return replace(base, **changes)
+
+
+def driver_control_period_s(robot: str) -> float:
+    """1 / ``control_rate_hz`` of the driver's parameter file on the twin of ``robot``."""
+    from ament_index_python.packages import get_package_share_directory
+
+    path = Path(get_package_share_directory("dynamixel_driver")) / "config" / f"{robot}_sim.yaml"
+    params = yaml.safe_load(path.read_text())["dynamixel_driver"]["ros__parameters"]
+    return 1.0 / float(params["control_rate_hz"])
 
 
 @dataclass(frozen=True)
@@ -127,8 +152,10 @@ class Twin:
 
     label = "twin"  #: used in messages and the loop thread's name
     #: interpreter thread switch interval (s) a process running this twin should set
-    #: (``sys.setswitchinterval``; ``None``: Python's default, 5 ms)
-    switch_interval_s: float | None = None
+    #: (``sys.setswitchinterval``; ``None``: Python's default, 5 ms). In lockstep the physics
+    #: of a step runs while the bus emulator answers the driver's reads: 0.1 ms lets the
+    #: emulator's thread in often.
+    switch_interval_s: float | None = 1e-4
 
     def __init__(self, config: TwinConfig, servo_map: ServoMap, joint_names: list[str]) -> None:
         self.config = config
@@ -140,6 +167,13 @@ class Twin:
         self._servos: list[EmulatedServo] = [
             self.bus.servo_for_joint(j) for j in self.servo_map.joint_names
         ]
+        if self.config.clock not in ("lockstep", "wall"):
+            raise ValueError(f"clock must be 'lockstep' or 'wall', not {self.config.clock!r}")
+        self.lockstep = self.config.clock == "lockstep"
+        #: The clock the stack sees (ns): simulated time in lockstep (never reset, unlike
+        #: :attr:`time`), else unused. :attr:`on_clock` is called with it at every step.
+        self.clock_ns = 0
+        self.on_clock: Callable[[int], None] | None = None
         self.natnet = NatNetServerEmulator(
             version=self.config.natnet_version,
             rate_hz=self.config.natnet_rate_hz,
@@ -148,15 +182,27 @@ class Twin:
             local_address=self.config.natnet_local_address,
             command_port=self.config.natnet_command_port,
             data_port=self.config.natnet_data_port,
+            clock_ns=(lambda: self.clock_ns) if self.lockstep else None,
         )
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.truth: GroundTruth | None = None
         self._markers: list[tuple[float, float, float]] = []
-        self.pacer = RealTimePacer(self.config.real_time_factor)
+        rate = self.config.real_time_factor
+        self.pacer = RealTimePacer(rate if self.lockstep or math.isfinite(rate) else 1.0)
         self._natnet_started = False
         self._reset_request: tuple | None = None
         self.error: str | None = None  #: why the real-time loop stopped, if it did
+        self._cycle = BusCycleWatch(self._servos)
+        self._hold_ns: int | None = None  # lockstep: do not step past this clock (hold_at)
+        self._held = threading.Condition()
+        self._holding = False
+        self.steps = 0  #: lockstep steps taken
+        self.grace_steps = 0  #: of which taken without the driver's reads (after the grace)
+        self._next_frame_ns = 0
+        if self.lockstep:
+            self.bus.on_access = self._cycle.on_access
+            self.bus.return_delays = False  # simulated time stands still while they pass
 
     def _init_state(self) -> None:
         """Feedback and ground truth of the initial state (the subclass's __init__ calls it)."""
@@ -276,8 +322,29 @@ class Twin:
         self._update_truth()
         self._publish_truth()
 
-    def _write_feedback(self) -> None:
+    def _lockstep_physics(self, ticks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The physics of one lockstep step: ``ticks`` ticks toward the goals the driver wrote
+        for this period (they change only at its writes, once a cycle), the ground truth
+        streamed at its simulated instants (a NatNet frame in the first tick at or after each
+        frame time of the rate). Returns the joint state at the end, for the feedback."""
+        goals = self.servo_goals()
+        tick_ns = round(self.control_dt * 1e9)
+        frame_ns = round(1e9 / self.config.natnet_rate_hz)
+        for _ in range(ticks):
+            self._step_physics(goals)
+            self.clock_ns += tick_ns
+            if self.clock_ns >= self._next_frame_ns and self._natnet_started:
+                self._update_truth()
+                self._publish_truth()
+                self.natnet.stream_frame()
+                self._next_frame_ns = max(self._next_frame_ns + frame_ns, self.clock_ns)
+        self._update_truth()
+        self._publish_truth()
         q, v, effort = self._joint_state()
+        return q.copy(), v.copy(), None if effort is None else effort.copy()
+
+    def _write_feedback(self, state=None) -> None:
+        q, v, effort = self._joint_state() if state is None else state
         for k, (servo, entry) in enumerate(zip(self._servos, self.servo_map.servos, strict=True)):
             servo.joint_position_rad = float(q[k])
             servo.set("present_speed", speed_from_rad_s(float(v[k]), entry))
@@ -300,17 +367,25 @@ class Twin:
         )
 
     # ------------------------------------------------------------------ the loop
+    def _take_reset(self) -> bool:
+        pending, self._reset_request = self._reset_request, None
+        if pending is None:
+            return False
+        request, done = pending
+        self._apply_reset(*request)
+        done.set()
+        return True
+
     def _run(self) -> None:
-        """The real-time loop; the only thread that touches the simulation while it runs."""
+        """The loop; the only thread that touches the simulation while it runs."""
         try:
+            if self.lockstep:
+                self._run_lockstep()
+                return
             self.pacer.start(self.time)
             while not self._stop.is_set():
-                pending, self._reset_request = self._reset_request, None
-                if pending is not None:
-                    request, done = pending
-                    self._apply_reset(*request)
+                if self._take_reset():
                     self.pacer.start(self.time)  # simulated time restarted at 0
-                    done.set()
                 self.tick()
                 self.pacer.wait(self.time)
         except Exception as exc:  # keep the cause for whoever asks next, and say it now
@@ -318,11 +393,143 @@ class Twin:
             print(f"{self.label}: the physics loop stopped: {self.error}", file=sys.stderr)
             raise
 
+    def _run_lockstep(self) -> None:
+        """Lockstep with the driver, one control period ``T`` a step (timeline in the README):
+
+        at clock ``t_k = k T`` the twin publishes ``/clock = t_k`` and waits until the host
+        has read every responsive servo's Present Position (the driver's cycle ``k``: goals
+        sampled at ``t_k`` written first, then the feedback of ``t_k`` read), or for
+        ``lockstep_grace_s`` (counted in :attr:`grace_steps`); then the physics advances
+        from ``t_k`` to ``t_k+1`` with the goals of cycle ``k``, its NatNet frames are sent
+        on the way, and the next step begins.
+        """
+        period_ns = round(self.config.control_period_s * 1e9)
+        tick_ns = round(self.control_dt * 1e9)
+        if period_ns % tick_ns:
+            raise ValueError(
+                f"the control period {period_ns} ns is not a whole number of the physics "
+                f"ticks ({tick_ns} ns)"
+            )
+        self.pacer.start(self.clock_ns * 1e-9)
+        while not self._stop.is_set():
+            self._take_reset()
+            # (lists, not generators: mark() holds its lock, the servos' state needs the bus's)
+            live = [s for s in self._servos if s.responsive and s.powered]
+            self._cycle.mark([s.id for s in live], [s.id for s in live if s.torque_enabled])
+            if self.on_clock is not None:
+                self.on_clock(self.clock_ns)
+            self._hold()
+            until = time.monotonic() + self.config.lockstep_grace_s
+            # the physics may start once this cycle's goals are in (the reads that follow
+            # see the registers of t_k, written at the end of the previous step) ...
+            cycle = self._cycle
+            if not cycle.wait(cycle.goals, until, self._stop):
+                cycle.wait(cycle.reads, until, self._stop)  # no goals: after the reads
+            if self._stop.is_set():
+                break
+            state = self._lockstep_physics(period_ns // tick_ns)
+            # ... and the feedback of t_k+1 is written once they are done
+            if not cycle.wait(cycle.reads, until, self._stop):
+                self.grace_steps += 1
+            self._write_feedback(state)  # the registers of t_k+1, for the next cycle
+            self.steps += 1
+            self.pacer.wait(self.clock_ns * 1e-9)
+
+    def _hold(self) -> None:
+        """While the clock just published is at or past the hold (:meth:`hold_at`): stand
+        still, the nodes' time with it, serving resets (the driver's cycle of this instant
+        runs meanwhile; the physics waits)."""
+        with self._held:
+            while (
+                self._hold_ns is not None
+                and self.clock_ns >= self._hold_ns
+                and not self._stop.is_set()
+            ):
+                self._holding = True
+                self._held.notify_all()
+                self._held.wait(0.02)
+                self._take_reset()
+            self._holding = False
+
+    def hold_at(self, clock_s: float | None) -> None:
+        """Lockstep: step on until the clock reaches ``clock_s`` (the first period boundary
+        at or after it), publish it, and stand still there until the next call (``None``:
+        run on). Whoever drives trials holds the twin to act at exact simulated instants."""
+        if not self.lockstep:
+            raise RuntimeError("hold_at needs the lockstep clock")
+        with self._held:
+            self._hold_ns = None if clock_s is None else round(clock_s * 1e9)
+            self._held.notify_all()
+
+    def run_until(self, clock_s: float, timeout_s: float = 60.0) -> float:
+        """:meth:`hold_at` ``clock_s``, then wait (at most ``timeout_s`` of wall time) until
+        the twin stands there; the clock (s)."""
+        self.hold_at(clock_s)
+        with self._held:
+            self._held.wait_for(lambda: self._holding or self._stop.is_set(), timeout_s)
+        return self.clock_ns * 1e-9
+
     def run_for(self, seconds: float) -> None:
         """Step without pacing (offline, faster than real time) for ``seconds`` of sim time."""
         end = self.time + seconds
         while self.time < end - 1e-9:
             self.tick()
+
+
+class BusCycleWatch:
+    """The host's bus cycle as the emulated servos see it, since :meth:`mark`: whether it
+    has written the Goal Position of every servo with torque on (:attr:`goals`) and read
+    the Present Position of every expected one (:attr:`reads`). Fed by the bus emulator's
+    ``on_access``, on the emulator's thread."""
+
+    def __init__(self, servos: list[EmulatedServo]) -> None:
+        def span(s: EmulatedServo, name: str) -> tuple[int, int]:
+            f = s.model.field(name)
+            return f.address, f.address + f.size
+
+        self._present = {s.id: span(s, "present_position") for s in servos}
+        self._goal = {s.id: span(s, "goal_position") for s in servos}
+        self._lock = threading.Lock()
+        self._to_read: set[int] = set()
+        self._to_write: set[int] = set()
+        self.reads = threading.Event()
+        self.goals = threading.Event()
+
+    def mark(self, expected: Iterable[int], torque_on: Iterable[int]) -> None:
+        """Wait for reads of ``expected`` and goal writes to ``torque_on`` (ids; taken with
+        this watch's lock held, so never lazily from the servos, whose lock the emulator's
+        thread holds when it calls :meth:`on_access`)."""
+        with self._lock:
+            self._to_read, self._to_write = set(expected), set(torque_on)
+            self.reads.clear()
+            self.goals.clear()
+            self._update()
+
+    def _update(self) -> None:
+        if not self._to_read:
+            self.reads.set()
+        if not self._to_write:
+            self.goals.set()
+
+    def on_access(self, reads: list[tuple[int, int, int]], writes: list[tuple[int, int, int]]):
+        with self._lock:
+            for accesses, spans, waiting in (
+                (reads, self._present, self._to_read),
+                (writes, self._goal, self._to_write),
+            ):
+                for dxl_id, address, length in accesses:
+                    span = spans.get(dxl_id)
+                    if span and address <= span[0] and address + length >= span[1]:
+                        waiting.discard(dxl_id)
+            self._update()
+
+    @staticmethod
+    def wait(event: threading.Event, until: float, stop: threading.Event) -> bool:
+        """Until ``event`` (True), the monotonic time ``until`` or ``stop``."""
+        while not event.wait(min(0.05, max(until - time.monotonic(), 0.0))):
+            if stop.is_set() or time.monotonic() >= until:
+                return False
+        return True
 
 
 class SnakeTwin(Twin):
@@ -344,7 +551,9 @@ class SnakeTwin(Twin):
         servo_map: ServoMap | None = None,
     ) -> None:
         config = config or TwinConfig()
-        self.sim = sim or SnakeSim()
+        # 1 ms physics steps, servo set-points re-aimed every 5 ms: the lockstep period (the
+        # driver's 25 ms) is a whole number of both
+        self.sim = sim or SnakeSim(timestep=0.001, control_dt=0.005)
         super().__init__(
             config, servo_map or load_servo_map(config.robot), list(self.sim.joint_names)
         )
@@ -374,10 +583,12 @@ class SnakeTwin(Twin):
     def _true_pose(self) -> tuple[GroundTruth, list[tuple[float, float, float]]]:
         positions, _ = self.sim.module_poses()
         origin, rotation = self._tracker.update(positions)
+        wxyz = np.empty(4)
+        mujoco.mju_mat2Quat(wxyz, np.ascontiguousarray(rotation, float).ravel())
         truth = GroundTruth(
             time_s=self.sim.time,
             position=origin,
-            quat_xyzw=Rotation.from_matrix(rotation).as_quat(),
+            quat_xyzw=wxyz[[1, 2, 3, 0]],
             planar=planar_pose_from_frame(origin, rotation),
         )
         return truth, [tuple(positions[k]) for k in self.config.marker_modules]

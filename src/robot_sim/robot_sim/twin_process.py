@@ -59,10 +59,12 @@ def _reply(status: str, value: Any = None) -> None:
 def _serve(config: TwinConfig) -> int:
     """Child process: run the twin, answer JSON-line commands on stdin until told to stop."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    clock = None
     try:
         twin = make_twin(config)
         if twin.switch_interval_s:
             sys.setswitchinterval(twin.switch_interval_s)
+        clock = _attach_clock(twin)
         twin.start()
     except Exception as exc:  # report start-up failures to the parent, then exit
         _reply("error", f"{type(exc).__name__}: {exc}")
@@ -87,11 +89,19 @@ def _serve(config: TwinConfig) -> int:
                     "ok",
                     {
                         "sim_time_s": twin.time,
+                        "clock_s": twin.clock_ns * 1e-9,
                         "real_time_factor": p.real_time_factor,
                         "busy_fraction": p.busy_fraction,
                         "overruns": p.overruns,
+                        "lockstep_steps": twin.steps,
+                        "lockstep_grace_steps": twin.grace_steps,
                     },
                 )
+            elif command == "hold_at":
+                twin.hold_at(args[0])
+                _reply("ok")
+            elif command == "run_until":
+                _reply("ok", twin.run_until(*args))
             elif command == "truth":
                 truth = twin.truth
                 _reply("ok", None if truth is None else truth.planar.tolist())
@@ -99,7 +109,20 @@ def _serve(config: TwinConfig) -> int:
                 _reply("error", f"unknown command {command!r}")
     finally:
         twin.stop()
+        if clock is not None:
+            clock.close()
     return 0
+
+
+def _attach_clock(twin: Twin):
+    """In lockstep, the twin's ``/clock`` publisher (ROS_DOMAIN_ID from the environment)."""
+    if not twin.lockstep:
+        return None
+    from robot_sim.ros_clock import ClockPublisher
+
+    clock = ClockPublisher()
+    twin.on_clock = clock.publish
+    return clock
 
 
 class TwinProcess:
@@ -195,6 +218,14 @@ class TwinProcess:
         """Simulated time and how the twin keeps up with real time."""
         return self._call("stats")
 
+    def hold_at(self, clock_s: float | None) -> None:
+        """See :meth:`robot_sim.twin.Twin.hold_at` (returns at once)."""
+        self._call("hold_at", clock_s)
+
+    def run_until(self, clock_s: float, timeout_s: float = 60.0) -> float:
+        """See :meth:`robot_sim.twin.Twin.run_until`: step to ``clock_s`` and stand there."""
+        return self._call("run_until", clock_s, timeout_s, timeout_s=timeout_s + 5.0)
+
     def truth(self) -> list[float] | None:
         """The true planar pose (x, y, yaw) now (snake: virtual chassis; quadruped: body frame)."""
         return self._call("truth")
@@ -241,6 +272,8 @@ def launch_command(twin: Twin) -> str:
         f"data_port:={twin.natnet.data_port}",
         f"rigid_body:={c.body_name}",
     ]
+    if twin.lockstep:
+        args.append("use_sim_time:=true")
     return " ".join(args)
 
 
@@ -276,7 +309,21 @@ def main(argv: list[str] | None = None) -> int:
         help="where to write the launch command (default: <robot>.launch_command beside the "
         "port link, e.g. /tmp/robot_sim/snake16.launch_command)",
     )
-    parser.add_argument("--rate", type=float, default=1.0, help="real-time factor (1 = real time)")
+    parser.add_argument(
+        "--clock",
+        choices=("lockstep", "wall"),
+        default="lockstep",
+        help="lockstep (default): simulated time on /clock, a step per driver cycle (launch "
+        "the stack with use_sim_time:=true); wall: free-running in wall-clock time",
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        help="at most this many simulated s per wall s (lockstep default: as fast as the "
+        "stack goes; wall: 1)",
+    )
+    parser.add_argument("--real-time", action="store_true", help="--rate 1: watch it live")
     parser.add_argument("--serve", metavar="CONFIG_JSON", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.serve:  # the child of TwinProcess
@@ -289,7 +336,10 @@ def main(argv: list[str] | None = None) -> int:
         "natnet_multicast": not args.unicast,
         "natnet_multicast_group": args.multicast_group,
         "natnet_local_address": args.natnet_address,
-        "real_time_factor": args.rate,
+        "clock": args.clock,
+        "real_time_factor": 1.0
+        if args.real_time
+        else (args.rate if args.rate is not None else TwinConfig.real_time_factor),
     }
     if args.port_link:
         changes["port_link"] = args.port_link
@@ -305,6 +355,7 @@ def main(argv: list[str] | None = None) -> int:
     twin = make_twin(config)
     if twin.switch_interval_s:
         sys.setswitchinterval(twin.switch_interval_s)
+    clock = _attach_clock(twin)
     command_file = Path(
         args.command_file or Path(config.port_link).parent / f"{config.robot}.launch_command"
     )
@@ -328,10 +379,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"connect the stack (also in {command_file}):\n  {command}", flush=True)
         while True:
             time.sleep(5.0)
+            if twin.error:  # the loop said why on stderr; a twin that no longer moves exits
+                return 1
             p = twin.pacer
+            lockstep = (
+                f"  clock {twin.clock_ns * 1e-9:.1f} s, {twin.grace_steps} of {twin.steps} steps "
+                "without the driver"
+                if twin.lockstep
+                else ""
+            )
             print(
                 f"t = {twin.time:7.1f} s  real-time factor {p.real_time_factor:.3f}  "
-                f"busy {100 * p.busy_fraction:.0f} %",
+                f"busy {100 * p.busy_fraction:.0f} %{lockstep}",
                 flush=True,
             )
     except KeyboardInterrupt:
@@ -340,6 +399,8 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         twin.stop()
+        if clock is not None:
+            clock.close()
         with contextlib.suppress(OSError):
             command_file.unlink()
         signal.signal(signal.SIGTERM, previous)
