@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, is_dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +31,7 @@ from robot_sim.offline_trials import (
     split_trials,
 )
 
-__all__ = ["score_snake_trials", "write_report"]
+__all__ = ["score_snake_trials", "write_report", "run_metadata", "paper_table3_row"]
 
 POSE_TOPIC = "/mocap/snake16/pose"
 # Variants of the motion model scored on the demo's trials: joint angles only (the bags
@@ -199,6 +202,12 @@ def write_report(results: dict, out: Path) -> Path:
             "overruns": sum(p["overruns"] for p in paced),
             "trials_run_again": [t["name"] for t in snake_trials if t["attempts"] > 1],
         }
+    # What the README's tables show beside the run (tools/readme_tables.py reads only this
+    # file): the paper's Table 3 per gait, and the run the report came from.
+    for gait, ref in PAPER_TABLE3.items():
+        if isinstance(odo_json.get(gait), dict):
+            odo_json[gait] = {**odo_json[gait], "paper_table3": paper_table3_row(gait, ref)}
+    payload["run"] = run_metadata(run)
     (out / "report.json").write_text(json.dumps(_jsonable(payload), indent=2))
     lines = ["# Demo report: the whole stack on the simulated robots", ""]
     if snake_trials:
@@ -288,6 +297,69 @@ def write_report(results: dict, out: Path) -> Path:
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def paper_table3_row(gait: str, ref: Sequence[float | None]) -> dict[str, float | None]:
+    """One row of the motion-model paper's Table 3 (real robot, held out, per-gait
+    parameters) under the keys of the demo's rows: ``(r %, dev, phi deg, dev, theta, dev)``,
+    theta in % of the turn for turn-in-place, else in degrees; None where the paper has none."""
+    theta = "theta_err_pct" if gait.startswith("turn") else "theta_err_deg"
+    keys = ("r_err_pct", "r_err_pct_std", "phi_err_deg", "phi_err_deg_std", theta, theta + "_std")
+    return dict(zip(keys, ref, strict=True))
+
+
+def _git(*args: str) -> str | None:
+    """``git args`` in this module's checkout (then the working directory); None outside git."""
+    for cwd in (Path(__file__).resolve().parent, Path.cwd()):
+        try:
+            done = subprocess.run(
+                ["git", *args], cwd=cwd, capture_output=True, text=True, timeout=10, check=False
+            )
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if done.returncode == 0:
+            return done.stdout.strip()
+    return None
+
+
+def _process_wall_time_s() -> float | None:
+    """Seconds since this process started (Linux ``/proc``, proc(5): ``starttime`` is field
+    22 of ``/proc/self/stat`` in clock ticks after boot); None where there is no ``/proc``."""
+    try:
+        stat = Path("/proc/self/stat").read_text()
+        uptime_s = float(Path("/proc/uptime").read_text().split()[0])
+        start_ticks = int(stat.rsplit(")", 1)[1].split()[19])
+        return uptime_s - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def run_metadata(run: dict | None = None) -> dict:
+    """The run a report comes from: ``commit`` (``git rev-parse HEAD``, "unknown" outside
+    git), ``dirty`` (tracked files outside ``results/`` differ from it), ``date`` (UTC, when
+    the report was written), ``wall_time_s`` (of the process that wrote it: ``make demo``
+    from its start), ``load_avg_1_5_15`` (os.getloadavg() then), and any plain value of the
+    demo's own ``run`` dict (its per-trial list stays out), which override these."""
+    # results/ is left out: a demo's own report.json is tracked and rewritten by every run.
+    status = _git(
+        "status", "--porcelain", "--untracked-files=no", "--", ":(top)", ":(top,exclude)results"
+    )
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = None
+    wall = _process_wall_time_s()
+    meta: dict = {
+        "commit": _git("rev-parse", "HEAD") or "unknown",
+        "dirty": None if status is None else bool(status),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "wall_time_s": None if wall is None else round(wall, 1),
+        "load_avg_1_5_15": load,
+    }
+    for key, value in (run or {}).items():
+        if key != "trials" and not isinstance(value, list | tuple):
+            meta[key] = value
+    return meta
 
 
 def _jsonable(obj: object) -> object:
