@@ -1,0 +1,73 @@
+"""What ``robot_sim.report`` puts in ``report.json`` for the README's generated tables
+(``tools/readme_tables.py``): the run it came from and the paper's Table 3 beside each gait."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from datetime import datetime
+from pathlib import Path
+
+import pytest
+
+from robot_sim.offline_trials import PAPER_TABLE3
+from robot_sim.report import paper_table3_row, run_metadata, write_report
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def test_run_metadata_names_commit_date_wall_time_and_keeps_the_demos_plain_fields() -> None:
+    meta = run_metadata({"trials": [{"name": "rolling_00"}], "speed_up": 3.5, "seed": 0})
+    assert "trials" not in meta  # the per-trial list stays out of the run entry
+    assert meta["speed_up"] == 3.5 and meta["seed"] == 0
+    assert datetime.fromisoformat(meta["date"]).utcoffset().total_seconds() == 0
+    assert meta["wall_time_s"] is None or meta["wall_time_s"] >= 0
+    if shutil.which("git") and (ROOT / ".git").exists():
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        assert meta["commit"] == head
+        assert isinstance(meta["dirty"], bool)
+    else:
+        assert meta["commit"] == "unknown" or re.fullmatch(r"[0-9a-f]{40}", meta["commit"])
+
+
+def test_paper_rows_carry_the_demo_rows_keys() -> None:
+    rolling = paper_table3_row("rolling", PAPER_TABLE3["rolling"])
+    assert rolling == {
+        "r_err_pct": 9,
+        "r_err_pct_std": 2,
+        "phi_err_deg": 10,
+        "phi_err_deg_std": 7,
+        "theta_err_deg": 15,
+        "theta_err_deg_std": 6,
+    }
+    turn = paper_table3_row("turn_in_place", PAPER_TABLE3["turn_in_place"])
+    assert turn["theta_err_pct"] == 70 and turn["phi_err_deg"] is None
+    with pytest.raises(ValueError):
+        paper_table3_row("rolling", (1, 2, 3))
+
+
+def test_report_json_gets_the_run_entry_and_the_paper_rows(tmp_path: Path) -> None:
+    row = {"tau": 0.004, "delta": -1.0, "r_err_pct": 17.0, "phi_err_deg": 1.0}
+    row |= {"theta_err_deg": 3.0, "theta_err_pct": 24.0}
+    results = {
+        "plan": ["rolling_00"],
+        "run": {"trials": [], "grace_periods_used": 0},
+        "odometry": {
+            "rolling": {**row, "improved": row},
+            "n_train": 1,
+            "n_test": 1,
+            "tables": "",
+            "summary_lines": [],
+            "figures": {},
+        },
+    }
+    write_report(results, tmp_path)
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["run"]["grace_periods_used"] == 0
+    assert {"commit", "dirty", "date", "wall_time_s", "load_avg_1_5_15"} <= set(report["run"])
+    assert report["odometry"]["rolling"]["paper_table3"]["r_err_pct"] == 9
+    assert report["odometry"]["rolling"]["r_err_pct"] == 17.0

@@ -1,0 +1,150 @@
+"""The README's tables of results are generated from the committed reports, not copied by hand:
+every generated block equals what ``tools/readme_tables.py`` renders from its report file, the
+report files are under git, and a number edited by hand in a block fails the check.
+No DDS, no build: the tool reads JSON only."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import readme_tables  # noqa: E402
+
+README = ROOT / "README.md"
+# The blocks the README must keep (item 7 of issue 13): the demo's two tables.
+EXPECTED_BLOCKS = {
+    ("results/demo/report.json", "snake_odometry"),
+    ("results/demo/report.json", "quadruped"),
+}
+
+
+def test_the_readme_has_the_generated_blocks() -> None:
+    assert set(readme_tables.blocks(README.read_text())) >= EXPECTED_BLOCKS
+
+
+def test_the_readmes_tables_equal_what_the_committed_reports_give() -> None:
+    text = README.read_text()
+    rendered = readme_tables.render(text, ROOT)
+    if rendered != text:
+        diff = subprocess.run(
+            [sys.executable, str(ROOT / "tools" / "readme_tables.py"), "--check"],
+            capture_output=True,
+            text=True,
+            check=False,
+        ).stdout
+        pytest.fail("README.md's generated tables differ from the reports:\n" + diff)
+
+
+def test_the_reports_the_readme_is_generated_from_are_committed() -> None:
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout: nothing to say about what is committed")
+    for source in {s for s, _ in readme_tables.blocks(README.read_text())}:
+        done = subprocess.run(
+            ["git", "ls-files", "--error-unmatch", source],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert done.returncode == 0, f"{source} is not tracked by git: {done.stderr}"
+
+
+def test_a_number_edited_by_hand_fails_the_check(tmp_path: Path) -> None:
+    (tmp_path / "results" / "demo").mkdir(parents=True)
+    shutil.copy(ROOT / "results" / "demo" / "report.json", tmp_path / "results" / "demo")
+    text = README.read_text()
+    begin = text.index("(results/demo/report.json, snake_odometry) -->")
+    row = text.index("| rolling |", begin)
+    end = text.index("\n", row)
+    edited = text[:row] + re.sub(r"\d+\.\d", "99.9", text[row:end], count=1) + text[end:]
+    assert edited != text
+    readme = tmp_path / "README.md"
+    readme.write_text(edited)
+    assert readme_tables.main(["--check", str(readme)]) == 1
+    assert readme.read_text() == edited  # --check changes nothing
+    assert readme_tables.main(["--write", str(readme)]) == 0
+    assert readme.read_text() == text
+    assert readme_tables.main(["--check", str(readme)]) == 0
+
+
+def _report() -> dict:
+    row = {"r_err_pct": 17.76, "phi_err_deg": 0.96, "theta_err_deg": 3.02, "theta_err_pct": 24.2}
+    turn = {"r_err_pct": 6.43, "phi_err_deg": 1.0, "theta_err_deg": 9.9, "theta_err_pct": 9.24}
+    return {
+        "run": {"commit": "abc123", "wall_time_s": 123.456, "lockstep": {"speed_up": 3.25}},
+        "odometry": {
+            "rolling": {
+                **row,
+                "improved": {**row, "r_err_pct": 4.04},
+                "paper_table3": {"r_err_pct": 9, "phi_err_deg": 10, "theta_err_deg": 15},
+            },
+            "turn_in_place": {
+                **turn,
+                "improved": turn,
+                "paper_table3": {"r_err_pct": 12, "phi_err_deg": None, "theta_err_pct": 70},
+            },
+            "n_train": 16,
+        },
+        "gait_design": {
+            "optimal": {
+                "psi12": 1.0026,
+                "psi13": 2.1319,
+                "psi23": 1.1293,
+                "displacement_per_cycle_m": 0.165888,
+                "paper": {"psi12": 3.55, "psi13": 2.7646015, "psi23": 0.7853982},
+            },
+            "psi23_sweep": [],
+        },
+        "quadruped_trials": {"gaits": {"optimal": {"displacement_per_cycle_m": 0.13614}}},
+    }
+
+
+def test_the_snake_table_shows_the_reports_numbers_and_every_run_field() -> None:
+    out = readme_tables.snake_odometry(_report(), "r.json")
+    assert "`commit` abc123" in out
+    assert "`wall_time_s` 123.5" in out
+    assert "`lockstep.speed_up` 3.25" in out  # a field the tool has never heard of
+    assert "| rolling | 17.8 % / 1.0° / 3.0° | 4.0 % / 1.0° / 3.0° | 9 % / 10° / 15° |" in out
+    # turn-in-place: no phi, theta in % of the turn
+    assert "| turn-in-place | 6.4 % / - / 9.2 % | 6.4 % / - / 9.2 % | 12 % / - / 70 % |" in out
+    assert "n-train" not in out and "n_train" not in out
+
+
+def test_the_quadruped_table_shows_offsets_design_twin_and_paper() -> None:
+    out = readme_tables.quadruped(_report(), "r.json")
+    assert "| optimal | 0.32, 0.68, 0.36 | 16.59 | 13.61 | 1.13, 0.88, 0.25 |" in out
+    assert "psi23_sweep" not in out
+
+
+def test_a_report_without_run_metadata_says_so() -> None:
+    report = _report()
+    del report["run"]
+    assert "run: not recorded in the report" in readme_tables.quadruped(report, "r.json")
+
+
+def test_bad_markers_and_reports_are_errors_not_silent(tmp_path: Path) -> None:
+    (tmp_path / "r.json").write_text(json.dumps(_report()))
+    begin = "<!-- generated by: make readme-tables (r.json, {}) -->\n"
+    end = "<!-- end generated -->\n"
+    assert "16.59" in readme_tables.render(begin.format("quadruped") + end, tmp_path)
+    with pytest.raises(readme_tables.TableError, match="unknown table"):
+        readme_tables.render(begin.format("nonsense") + end, tmp_path)
+    with pytest.raises(readme_tables.TableError, match="no '<!-- end generated -->'"):
+        readme_tables.render(begin.format("quadruped") + "text\n", tmp_path)
+    with pytest.raises(readme_tables.TableError, match="no '<!-- end generated -->'"):
+        readme_tables.render(begin.format("quadruped") * 2 + end, tmp_path)
+    with pytest.raises(readme_tables.TableError, match=r"missing\.json"):
+        readme_tables.render(
+            begin.replace("r.json", "missing.json").format("bench") + end, tmp_path
+        )
+    with pytest.raises(readme_tables.TableError, match="no benchmarks"):
+        readme_tables.render(begin.format("bench") + end, tmp_path)
