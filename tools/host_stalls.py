@@ -16,6 +16,7 @@ Usage: ``python tools/host_stalls.py [--seconds 5]``.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import numpy as np
@@ -58,6 +59,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"host stalls in {args.seconds:g} s of spinning: {counts}; largest {largest}")
     if steal0 is not None and steal1 is not None:
         print(f"hypervisor steal meanwhile: {steal1 - steal0} ticks (/proc/stat, all CPUs)")
+    over = {t: int((gaps_ms > t).sum()) for t in (5.0, 30.0)}
+    measured = ", ".join(f"{n or 'none'} over {t:g} ms" for t, n in over.items())
+    entry = {
+        "name": f"the machine: gaps in a {args.seconds:g} s spin loop",
+        "measured": f"{measured}, largest {largest}",
+        "aim": "(context)",
+        "values": {f"gaps_over_{t:g}_ms": int((gaps_ms > t).sum()) for t in THRESHOLDS_MS}
+        | {"largest_ms": float(gaps_ms.max()) if gaps_ms.size else None},
+    }
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     return 0
 
 

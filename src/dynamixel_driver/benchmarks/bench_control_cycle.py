@@ -17,6 +17,7 @@ Run with ``make bench`` or ``python src/dynamixel_driver/benchmarks/bench_contro
 
 from __future__ import annotations
 
+import json
 import math
 import tempfile
 import time
@@ -260,7 +261,7 @@ def main() -> int:
         f"{'robot':<10} {'servos':>6} {'bytes/cycle':>11} {'cycles/s':>9} "
         f"{'bus limit':>9} {'ratio':>6} {'incomplete':>10} {'raw c/s':>8} {'valid/raw':>9}"
     )
-    ok = True
+    ok, entry = True, {}
     for robot in ("quadruped", "snake16"):
         r = run(robot)
         n = len(load_servo_map(robot).servos)
@@ -279,10 +280,19 @@ def main() -> int:
         )
         if robot == "quadruped":
             ok = r["rate"] >= 200 and ratio >= 0.5
+            entry = {
+                "name": f"driver control cycle, quadruped's {n} servos, {BAUD / 1e6:g} Mbps, "
+                "emulator with baud timing",
+                "measured": f"{r['rate']:.0f} cycles/s, {ratio:.2f} of the bus limit "
+                f"({r['limit']:.0f})",
+                "aim": ">= 200, >= 0.5",
+                "values": {"ratio": ratio, **r},
+            }
     print(
         "quadruped target (>= 200 cycles/s and >= 0.5 of the bus limit):",
         "met" if ok else "NOT met",
     )
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     return 0
 
 

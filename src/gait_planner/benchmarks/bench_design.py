@@ -11,6 +11,7 @@ and their ratios. Run: ``make bench`` or ``python src/gait_planner/benchmarks/be
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import numpy as np
@@ -81,6 +82,19 @@ def main() -> int:
         f"(hierarchical: {len(res.steps)} coordinate steps, converged={res.converged}, "
         f"{design_solves} solves for the connection on the tori)"
     )
+    entry = {
+        "name": f"hierarchical gait design against a {args.brute} x {args.brute} brute force",
+        "measured": f"best {hier_d:.4f} vs {best_d:.4f} m/cycle with "
+        f"{brute_solves / hier_solves:.1f}x fewer RFT solves, {t_brute / t_hier:.1f}x less time",
+        "aim": "-",
+        "values": {
+            "hierarchical_m_per_cycle": hier_d,
+            "brute_force_m_per_cycle": best_d,
+            "solves": [hier_solves, brute_solves],
+            "wall_s": [t_hier, t_brute],
+        },
+    }
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     return 0
 
 

@@ -18,6 +18,7 @@ Run: ``make bench`` or ``python src/mocap_bridge/benchmarks/bench_bridge.py``.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -111,6 +112,7 @@ def main() -> int:
         )
 
         # -- 2. latency over loopback --------------------------------------------------------
+        latency_ms: dict[float, tuple[float, float]] = {}
         for rate in (120.0, 360.0):
             em.stop()
             em.rate_hz = rate
@@ -131,6 +133,22 @@ def main() -> int:
                 f"arrival->publication median {np.median(lat):.3f} ms, "
                 f"p99 {np.percentile(lat, 99):.3f} ms (aim median < 1 ms)"
             )
+            latency_ms[rate] = (float(np.median(lat)), float(np.percentile(lat, 99)))
+        median, p99 = latency_ms[120.0]
+        entry = {
+            "name": f"mocap bridge, {BODIES} bodies and {BODIES * MARKERS_PER_BODY} markers "
+            "a frame",
+            "measured": f"{published_fps:,.0f} frames/s parsed and published; at 120 Hz latency "
+            f"median {median:.2f} ms, p99 {p99:.2f} ms",
+            "aim": "> 1,000, < 1 ms",
+            "values": {
+                "parse_fps": parse_fps,
+                "published_fps": published_fps,
+                "latency_ms_median_p99": {f"{r:g}_hz": v for r, v in latency_ms.items()},
+            },
+        }
+        # the entry tools/run_benchmarks.py collects
+        print("bench-result:", json.dumps(entry, default=float), flush=True)
         ex.shutdown()
         node.destroy_node()
         em.stop()

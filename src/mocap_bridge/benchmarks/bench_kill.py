@@ -13,6 +13,7 @@ Run: ``python src/mocap_bridge/benchmarks/bench_kill.py`` (part of ``make bench`
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -127,6 +128,13 @@ def main() -> int:
         f"({worst_ms:.1f} ms), bound {FLUSH_S * RATE_HZ:.0f} poses + one period "
         f"({FLUSH_S * 1000 + 1000 / RATE_HZ:.0f} ms)"
     )
+    entry = {
+        "name": f"mocap recording killed (SIGKILL, {len(results)} runs at {RATE_HZ:g} Hz)",
+        "measured": f"at most {worst} poses lost ({worst_ms:.0f} ms)",
+        "aim": f"<= {FLUSH_S * RATE_HZ:.0f} poses + one period (record_flush_period_s {FLUSH_S:g})",
+        "values": {"worst_lost": worst, "worst_ms": worst_ms, "runs": results},
+    }
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     return 0
 
 

@@ -11,6 +11,7 @@ No pty, no NatNet: the physics and the servo binding only.
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import tempfile
 import time
@@ -43,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{args.cycles:g} cycles at {family.frequency_hz:g} Hz per run, {args.repeats} runs"
         )
         print(f"{'gait':8s} {'RTF median':>10s} {'RTF best':>9s} {'twin m/cycle':>13s} {'RFT':>7s}")
+        medians: dict[str, float] = {}
         for name, gait in gaits.items():
             theta = 2 * np.pi * family.frequency_hz * dt * np.arange(steps + 1)
             q = gait.joint_positions(twin.sim.robot, theta)
@@ -60,6 +62,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"{name:8s} {statistics.median(rtfs):10.2f} {max(rtfs):9.2f} "
                 f"{twin.pose[0] / args.cycles:13.4f} {ideal:7.4f}"
             )
+            medians[name] = statistics.median(rtfs)
+    entry = {
+        "name": "quadruped twin on granular RFT, alone",
+        "measured": f"{min(medians.values()):.1f}-{max(medians.values()):.1f}x real time",
+        "aim": "> 1x",
+        "values": {"real_time_factor_median": medians},
+    }
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     return 0
 
 

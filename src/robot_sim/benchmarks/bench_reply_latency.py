@@ -28,6 +28,7 @@ too, the machine, not the twin, delays the replies.
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from collections.abc import Callable
@@ -105,7 +106,7 @@ def run(client: Client, cycles: int, goals: Callable[[int], np.ndarray] | None, 
     return {"ms": np.asarray(latencies), "failures": failures}
 
 
-def report(label: str, result: dict) -> None:
+def report(label: str, result: dict) -> dict:
     ms = result["ms"]
     late = "  ".join(f"{int((ms > t).sum()):>6d}" for t in THRESHOLDS_MS)
     print(
@@ -113,6 +114,12 @@ def report(label: str, result: dict) -> None:
         f"{late}  {result['failures']:>5d}  / {ms.size}",
         flush=True,
     )
+    return {
+        "median_ms": float(np.median(ms)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "over_35_ms": int((ms > 35).sum()),
+        "reads": int(ms.size),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -133,11 +140,12 @@ def main(argv: list[str] | None = None) -> int:
         + "  ".join(f"{f'>{t:g}ms':>6s}" for t in THRESHOLDS_MS)
         + "  fails"
     )
+    servers: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as tmp:
         link = Path(tmp) / "tty_bus"
         with emulator_process(["--robot", "quadruped", "--no-motion", "--link", str(link)]) as port:
             client = Client(port)
-            report(
+            servers["bare emulator"] = report(
                 "1 servo-bus emulator alone (own process)", run(client, args.cycles, None, names)
             )
             client.close()
@@ -151,17 +159,33 @@ def main(argv: list[str] | None = None) -> int:
         with TwinProcess(config) as twin:
             twin.reset(walk[0])
             client = Client(twin.port_name)
-            report("2 quadruped twin at rest (own process)", run(client, args.cycles, None, names))
+            servers["twin at rest"] = report(
+                "2 quadruped twin at rest (own process)", run(client, args.cycles, None, names)
+            )
             twin.reset(walk[0])
             result = run(client, args.cycles, lambda k: walk[k], names)
-            report("3 quadruped twin walking (own process)", result)
+            servers["twin walking"] = report("3 quadruped twin walking (own process)", result)
             client.close()
         with QuadrupedTwin(config) as in_process:
             in_process.reset(walk[0])
             client = Client(in_process.port_name)
             result = run(client, args.cycles, lambda k: walk[k], names)
-            report("4 quadruped twin walking (client's process)", result)
+            servers["twin in the SDK's process"] = report(
+                "4 quadruped twin walking (client's process)", result
+            )
             client.close()
+    figures = servers.values()
+    entry = {
+        "name": f"SDK sync read of 8 XL-320: {' / '.join(servers)}",
+        "measured": "median "
+        + " / ".join(f"{f['median_ms']:.2f}" for f in figures)
+        + " ms; reads over 35 ms "
+        + " / ".join(str(f["over_35_ms"]) for f in figures)
+        + f" of {args.cycles}",
+        "aim": "(context: why emulated replies come late, `src/robot_sim/README.md`)",
+        "values": servers,
+    }
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     return 0
 
 

@@ -10,6 +10,7 @@ driver would send them, physics at 2 ms), and prints simulated seconds per wall 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 
@@ -73,6 +74,14 @@ def main(argv: list[str] | None = None) -> int:
         f" per wall s, busy {100 * pacer.busy_fraction:.0f} % of the wall time,"
         f" {pacer.overruns} overruns"
     )
+    entry = {
+        "name": "snake on MuJoCo, alone",
+        "measured": f"{total_sim / total_wall:.0f}x real time over the four gaits; "
+        f"{pacer.real_time_factor:.3f}x when paced",
+        "aim": "> 1x",
+        "values": {"real_time_factor": total_sim / total_wall, "paced": pacer.real_time_factor},
+    }
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     return 0
 
 

@@ -15,6 +15,7 @@ without DDS); without rclpy the core figures are still printed. Run: ``make benc
 
 from __future__ import annotations
 
+import json
 import os
 import time
 
@@ -109,6 +110,21 @@ def main() -> None:
         f"core {core_rate / loop_rate:.1f}x, offline {offline_rate / loop_rate:.1f}x"
     )
     target = 5000
+    measured = node_rate == node_rate  # NaN without rclpy
+    node_text = f"{node_rate:,.0f} updates/s" if measured else "node path not measured (no rclpy)"
+    entry = {
+        "name": "odometry update, 16-module snake, node code path",
+        "measured": f"{node_text} ({node_rate / loop_rate:.1f}x a per-module Python loop; "
+        f"offline replay {offline_rate / loop_rate:.0f}x)",
+        "aim": f">= {target:,}",
+        "values": {
+            "node": node_rate,
+            "core": core_rate,
+            "offline": offline_rate,
+            "loop": loop_rate,
+        },
+    }
+    print("bench-result:", json.dumps(entry, default=float), flush=True)  # tools/run_benchmarks.py
     if node_rate != node_rate:  # NaN: no rclpy here
         print(f"  node path not measured: the {target} updates/s aim is for it")
         return
