@@ -18,12 +18,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
 import readme_tables  # noqa: E402
+import run_benchmarks  # noqa: E402
 
 README = ROOT / "README.md"
 # The blocks the README must keep (item 7 of issue 13): the demo's two tables.
 EXPECTED_BLOCKS = {
     ("results/demo/report.json", "snake_odometry"),
     ("results/demo/report.json", "quadruped"),
+    ("results/bench/report.json", "bench"),
 }
 
 
@@ -59,9 +61,10 @@ def test_the_reports_the_readme_is_generated_from_are_committed() -> None:
 
 
 def test_a_number_edited_by_hand_fails_the_check(tmp_path: Path) -> None:
-    (tmp_path / "results" / "demo").mkdir(parents=True)
-    shutil.copy(ROOT / "results" / "demo" / "report.json", tmp_path / "results" / "demo")
     text = README.read_text()
+    for source in {s for s, _ in readme_tables.blocks(text)}:
+        (tmp_path / source).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / source, tmp_path / source)
     begin = text.index("(results/demo/report.json, snake_odometry) -->")
     row = text.index("| rolling |", begin)
     end = text.index("\n", row)
@@ -148,3 +151,41 @@ def test_bad_markers_and_reports_are_errors_not_silent(tmp_path: Path) -> None:
         )
     with pytest.raises(readme_tables.TableError, match="no benchmarks"):
         readme_tables.render(begin.format("bench") + end, tmp_path)
+
+
+def test_the_bench_table_shows_each_entry_and_marks_a_failed_one() -> None:
+    report = {
+        "run": {"commit": "abc"},
+        "benchmarks": [
+            {"name": "a | b", "measured": "255 cycles/s", "aim": ">= 200", "exit": 0},
+            {"name": "c", "measured": "no figures reported (exit 1)", "aim": "-", "exit": 1},
+        ],
+    }
+    out = readme_tables.bench(report, "b.json")
+    assert "`commit` abc" in out and "written by `make bench`" in out
+    assert "| a / b | 255 cycles/s | >= 200 |" in out
+    assert "| c | no figures reported (exit 1) (exit 1) | - |" in out
+
+
+def test_every_benchmark_prints_its_table_row_for_the_runner() -> None:
+    scripts = [ROOT / "tools" / "host_stalls.py", *ROOT.glob("src/*/benchmarks/bench_*.py")]
+    missing = [
+        str(s.relative_to(ROOT)) for s in scripts if run_benchmarks.PREFIX not in s.read_text()
+    ]
+    assert not missing, f"no {run_benchmarks.PREFIX!r} line: {missing}"
+
+
+def test_the_runner_collects_bench_result_lines(tmp_path: Path) -> None:
+    script = tmp_path / "bench_fake.py"
+    entry = {"name": "fake", "measured": "3 things/s", "aim": "> 1", "values": {"n": 3}}
+    script.write_text(
+        "import json\n"
+        "print('warming up')\n"
+        f"print('bench-result:', json.dumps({entry!r}))\n"
+        "print('bench-result: {not json')\n"
+        "print('bench-result: [1, 2]')\n"
+    )
+    rc, seconds, entries = run_benchmarks.run_script(script)
+    assert rc == 0 and seconds >= 0
+    assert entries == [entry]  # malformed and non-object lines are not entries
+    assert run_benchmarks.parse_result('bench-result: {"measured": "x"}') is None  # no name

@@ -176,7 +176,10 @@ def bench(report: dict, source: str) -> str:
         "|---|---|---|",
     ]
     for row in rows:
-        cells = (row.get("name", "?"), row.get("measured", "-"), row.get("aim", "-"))
+        measured = str(row.get("measured", "-"))
+        if row.get("exit"):  # a benchmark that failed: its figures are not the whole story
+            measured += f" (exit {row['exit']})"
+        cells = (row.get("name", "?"), measured, row.get("aim", "-"))
         lines.append("| " + " | ".join(str(c).replace("|", "/") for c in cells) + " |")
     return "\n".join(lines)
 
