@@ -4,7 +4,8 @@
 #               the conformance tests with the real `ros2` / `ros2 launch` (make ros2-tools)
 #   make build  the virtual environment (.venv, Python 3.11) and `colcon build`
 #   make lint   ruff, configured once in pyproject.toml
-#   make bench  the benchmarks (src/*/benchmarks/bench_*.py), printing measured ratios
+#   make bench  the benchmarks (src/*/benchmarks/bench_*.py), printing measured ratios;
+#               their figures also go to results/bench/report.json
 #   make readme-tables  the README's result tables, rewritten from results/*/report.json
 #
 # A second run with nothing changed reinstalls nothing: the venv is rebuilt only when
