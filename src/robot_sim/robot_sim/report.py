@@ -210,6 +210,14 @@ def write_report(results: dict, out: Path) -> Path:
     payload["run"] = run_metadata(run)
     (out / "report.json").write_text(json.dumps(_jsonable(payload), indent=2))
     lines = ["# Demo report: the whole stack on the simulated robots", ""]
+    lines += [
+        "Run: "
+        + "; ".join(
+            f"{k} {'not recorded' if v is None else f'{v:.4g}' if isinstance(v, float) else v}"
+            for k, v in payload["run"].items()
+        ),
+        "",
+    ]
     if snake_trials:
         tw = payload["snake_twin"]
         again = tw["trials_run_again"]

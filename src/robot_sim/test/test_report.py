@@ -71,3 +71,5 @@ def test_report_json_gets_the_run_entry_and_the_paper_rows(tmp_path: Path) -> No
     assert {"commit", "dirty", "date", "wall_time_s", "load_avg_1_5_15"} <= set(report["run"])
     assert report["odometry"]["rolling"]["paper_table3"]["r_err_pct"] == 9
     assert report["odometry"]["rolling"]["r_err_pct"] == 17.0
+    markdown = (tmp_path / "report.md").read_text()
+    assert f"commit {report['run']['commit']}" in markdown  # the Markdown names the run too
