@@ -33,7 +33,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
@@ -159,7 +159,13 @@ def run(
     code = 0
     try:
         node = make_node()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            # Wake at least every 0.2 s of wall time, so that SIGINT / SIGTERM (raised between
+            # waits) are acted on also when nothing else wakes the executor: under
+            # use_sim_time a clock that stands still fires no timer.
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # a callback raised: stop safely, then say why and exit 1

@@ -1,10 +1,11 @@
 # The snake16's twin (robot_sim): config/snake16.yaml with the two values that differ, for
 # emulated servos. Picked by the launch files' sim:=true (or params_file:=<this file>).
-# packet_timeout_ms: the twin's replies come late on a VM that stalls for tens of ms
-# (tools/host_stalls.py) and while the quadruped twin's RFT holds the interpreter
-# (src/robot_sim/benchmarks/bench_reply_latency.py); real servos answer within their
-# return delay, so the robot's file keeps 4 ms. A test (test/test_launch_files.py) keeps
-# every other value equal to the robot's file.
+# packet_timeout_ms: on the lockstep twin, simulated time stands still while the driver
+# waits for a reply, so a long timeout costs nothing unless a reply is really lost (a
+# silent servo: its cycle then takes that long in wall time), and a VM that stalls for tens
+# of ms (tools/host_stalls.py) only slows the run down instead of dropping joints from
+# /joint_states. Real servos answer within their return delay: the robot's file keeps 4 ms.
+# A test (test/test_launch_files.py) keeps every other value equal to the robot's file.
 dynamixel_driver:
   ros__parameters:
     robot: snake16
@@ -14,7 +15,7 @@ dynamixel_driver:
     control_rate_hz: 40.0
     torque_on_start: true
     torque_off_on_shutdown: true
-    packet_timeout_ms: 25.0   # robot: 4.0 (see above)
+    packet_timeout_ms: 250.0  # robot: 4.0 (see above)
     stale_after: 3
     probe_interval_s: 1.0
     reopen_interval_s: 0.5

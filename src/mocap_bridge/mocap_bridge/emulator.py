@@ -344,7 +344,10 @@ class NatNetServerEmulator:
             bodies = list(self._bodies.values())
             changed, self._models_changed = self._models_changed, False
             fault = self._faults.pop(0) if self._faults else None
-            self._capture_log[frame_number] = wall - self.latency_ns
+            # with the simulator's clock the frame is exposed now (its ground truth's
+            # instant) and sent a latency later; else it was exposed a latency ago
+            exposed = wall if self._server_clock is not None else wall - self.latency_ns
+            self._capture_log[frame_number] = exposed
             while len(self._capture_log) > 20000:
                 self._capture_log.popitem(last=False)
         samples = []
@@ -358,9 +361,13 @@ class NatNetServerEmulator:
             if len(b.markers):
                 marker_ids.extend((b.id << 16) | (i + 1) for i in range(len(b.markers)))
                 marker_pos.append(position_natnet_from_zup(b.markers, self.up_axis))
-        transmit = self._ticks(perf)
         lat_ticks = self.latency_ns * self.clock_frequency_hz // 1_000_000_000
-        mid = transmit - lat_ticks
+        if self._server_clock is not None:
+            mid = self._ticks(perf)
+            transmit = mid + lat_ticks
+        else:
+            transmit = self._ticks(perf)
+            mid = transmit - lat_ticks
         if fault is not None:
             add, transmit_override, _ = fault
             transmit += add

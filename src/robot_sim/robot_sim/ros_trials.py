@@ -244,6 +244,8 @@ class TrialRunner:
         return RecordedGait(Path(bag), start_ns, stop_ns, counts)
 
     def close(self) -> None:
+        if self.twin is not None:  # let the clock run on: the nodes' shutdown may wait on it
+            self.twin.hold_at(None)
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()

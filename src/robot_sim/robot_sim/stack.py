@@ -127,10 +127,9 @@ class Stack:
 
 
 # The driver's parameter file on the twins: the robot's (config/<robot>.yaml) but for the
-# port and the packet timeout (25 ms instead of the real servos' 4 ms). Emulated replies come
-# late on a VM that stalls (tools/host_stalls.py) and, by a few ms more, while the quadruped
-# twin's RFT solve holds its interpreter (bench_reply_latency.py); real servos answer within
-# their return delay. test/test_launch_files.py keeps every other value equal to the robot's.
+# port and the packet timeout (250 ms instead of the real servos' 4 ms: in lockstep a VM
+# stall then only slows the run down; the file says why). test/test_launch_files.py keeps
+# every other value equal to the robot's.
 SIM_DRIVER_PARAMS = "config/{robot}_sim.yaml"
 
 

@@ -421,10 +421,10 @@ class Twin:
             self._hold()
             until = time.monotonic() + self.config.lockstep_grace_s
             # the physics may start once this cycle's goals are in (the reads that follow
-            # see the registers of t_k, written at the end of the previous step) ...
+            # see the registers of t_k, written at the end of the previous step), or after
+            # the reads if the cycle wrote none ...
             cycle = self._cycle
-            if not cycle.wait(cycle.goals, until, self._stop):
-                cycle.wait(cycle.reads, until, self._stop)  # no goals: after the reads
+            cycle.wait(cycle.goals, until, self._stop)
             if self._stop.is_set():
                 break
             state = self._lockstep_physics(period_ns // tick_ns)
@@ -459,6 +459,7 @@ class Twin:
             raise RuntimeError("hold_at needs the lockstep clock")
         with self._held:
             self._hold_ns = None if clock_s is None else round(clock_s * 1e9)
+            self._holding = False  # until the loop stands at the new hold
             self._held.notify_all()
 
     def run_until(self, clock_s: float, timeout_s: float = 60.0) -> float:
@@ -492,8 +493,8 @@ class BusCycleWatch:
         self._lock = threading.Lock()
         self._to_read: set[int] = set()
         self._to_write: set[int] = set()
-        self.reads = threading.Event()
-        self.goals = threading.Event()
+        self.reads = threading.Event()  #: every expected servo read
+        self.goals = threading.Event()  #: every goal written, or every servo read
 
     def mark(self, expected: Iterable[int], torque_on: Iterable[int]) -> None:
         """Wait for reads of ``expected`` and goal writes to ``torque_on`` (ids; taken with
@@ -508,6 +509,7 @@ class BusCycleWatch:
     def _update(self) -> None:
         if not self._to_read:
             self.reads.set()
+            self.goals.set()  # a cycle that wrote no goals: they will not come now
         if not self._to_write:
             self.goals.set()
 
@@ -551,9 +553,11 @@ class SnakeTwin(Twin):
         servo_map: ServoMap | None = None,
     ) -> None:
         config = config or TwinConfig()
-        # 1 ms physics steps, servo set-points re-aimed every 5 ms: the lockstep period (the
-        # driver's 25 ms) is a whole number of both
-        self.sim = sim or SnakeSim(timestep=0.001, control_dt=0.005)
+        # 2.5 ms physics steps, servo set-points re-aimed every 5 ms: the lockstep period (the
+        # driver's 25 ms) is a whole number of both. Per gait cycle the four presets move as
+        # with SnakeSim's defaults (2 ms, 10 ms) within 0.2 cm and 0.01 rad (gait_runner's
+        # cycle_motion over 4 cycles), at 2.5x fewer physics steps than 1 ms.
+        self.sim = sim or SnakeSim(timestep=0.0025, control_dt=0.005)
         super().__init__(
             config, servo_map or load_servo_map(config.robot), list(self.sim.joint_names)
         )
