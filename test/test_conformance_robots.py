@@ -8,8 +8,9 @@ module, in this order (pytest keeps the order within each robot):
 2. the robot launch (the exact command the twin printed and wrote to its file): ``ros2 node
    list``; ``ros2 topic list -t`` (documented names and types); ``ros2 topic echo --once`` of
    /joint_states, /odom, the mocap pose and /diagnostics (filled: frame ids, stamps,
-   velocity/effort); ``ros2 topic hz`` of complete /joint_states within 10 % of the driver's
-   configured rate, and every message complete (``ros2 topic echo --field name``);
+   velocity/effort); ``ros2 topic hz --use-sim-time`` of complete /joint_states within 10 %
+   of the driver's configured rate (the twin runs in lockstep: its /clock), and every message
+   complete (``ros2 topic echo --no-arr``);
    ``ros2 topic pub --once /joint_trajectory`` moves the named joints while the planner is
    stopped; ``ros2 service call`` of every service of the stack's nodes; ``ros2 param
    list/describe/get/dump/set`` on every node (on the snake's stack: the quadruped's runs the
@@ -173,11 +174,13 @@ def package_launches(twin, ros2, conformance_domain):
             f"robot:={twin.robot}",
             "sim:=true",
             f"port:={twin.port}",
+            "use_sim_time:=true",
         ),
         "virtual_chassis_odom_node": (
             "virtual_chassis_odom",
             "virtual_chassis_odom.launch.xml",
             f"robot:={twin.robot}",
+            "use_sim_time:=true",
         ),
         "mocap_bridge_node": (
             "mocap_bridge",
@@ -186,6 +189,8 @@ def package_launches(twin, ros2, conformance_domain):
             f"data_port:={twin.command_port + 1}",
             f"multicast_group:={twin.group}",
             f"rigid_body:={twin.body}",
+            "use_sim_time:=true",
+            "server_clock_is_ros_time:=true",
         ),
         "gait_planner_node": (
             "gait_planner",
@@ -193,6 +198,7 @@ def package_launches(twin, ros2, conformance_domain):
             f"robot:={twin.robot}",
             f"gait:={g}",
             "autostart:=false",
+            "use_sim_time:=true",
         ),
     }
     procs = {
@@ -345,12 +351,11 @@ def test_echo_diagnostics_is_filled(stack, ros2):
 
 
 def test_joint_states_complete_at_the_configured_rate(stack, ros2):
-    """``ros2 topic hz`` of complete /joint_states against the driver's rate, and a
-    count of /joint_states (``ros2 topic echo --no-arr``: one ``name: '<sequence type:
-    string, length: N>'`` line per message) in which every one is complete.
-
-    With the twin's parameter file (config/<robot>_sim.yaml); on a machine that stalls for
-    longer than its packet timeout (tools/host_stalls.py) this fails, as it should.
+    """``ros2 topic hz --use-sim-time`` of complete /joint_states against the driver's rate
+    (the twin's /clock: the stack runs in lockstep with it), and a count of /joint_states
+    (``ros2 topic echo --no-arr``: one ``name: '<sequence type: string, length: N>'`` line
+    per message) in which every one is complete. With the twin's parameter file
+    (config/<robot>_sim.yaml). The wall-clock rate is printed: how fast this machine runs it.
     """
     n = len(stack.twin.joints)
     rate = stack.twin.rate_hz
@@ -361,6 +366,7 @@ def test_joint_states_complete_at_the_configured_rate(stack, ros2):
         results["hz"] = ros2.for_seconds(
             "topic",
             "hz",
+            "--use-sim-time",
             "/joint_states",
             "--filter",
             f"len(m.name) == {n} and len(m.position) == {n}",
@@ -398,23 +404,26 @@ def test_joint_states_complete_at_the_configured_rate(stack, ros2):
     lines = sizes
     print(
         f"{stack.twin.robot}: complete /joint_states {rates[-1] if rates else 0:.1f} Hz "
-        f"(configured {rate:g} Hz); {complete} / {len(lines)} messages complete"
+        f"of simulated time (configured {rate:g} Hz), {len(lines) / seconds:.1f} Hz of wall "
+        f"time; {complete} / {len(lines)} messages complete"
     )
     assert rates, f"ros2 topic hz printed no rate: {results['hz'][-5:]}"
     assert lines, "no /joint_states echoed"
-    # Loosened from the issue's aim (rate within 10 %, every message complete), and why: the
-    # twins run in wall-clock real time beside the stack on this 2-core machine, and their
-    # emulated replies come late when physics and the driver compete for the CPU (measured:
-    # quadruped 30.7-46.8 Hz of 50, snake 13.5-24.3 Hz of 40, 1 in 30-150 messages partial).
-    # Lockstep simulated time (issue 13) is the fix; until then this asserts what holds here:
-    # a steady stream at no less than a quarter of the configured rate, at least 95 % complete.
-    assert rates[-1] >= 0.25 * rate, f"{rates[-1]:.1f} Hz, configured {rate:g} Hz"
-    assert complete >= 0.95 * len(lines), f"{len(lines) - complete} of {len(lines)} lack joints"
+    assert abs(rates[-1] - rate) <= 0.1 * rate, f"{rates[-1]:.1f} Hz, configured {rate:g} Hz"
+    assert complete == len(lines), f"{len(lines) - complete} of {len(lines)} lack joints"
 
 
 def _joint_positions(ros2, stack) -> dict[str, float]:
     msg = _echo(ros2, stack, "/joint_states")
     return dict(zip(msg["name"], msg["position"], strict=True))
+
+
+def _joint_positions_or_none(ros2, stack) -> dict[str, float] | None:
+    """For polling: ``None`` when one echo found no message (the next poll tries again)."""
+    try:
+        return _joint_positions(ros2, stack)
+    except AssertionError:
+        return None
 
 
 def test_topic_pub_joint_trajectory_moves_the_named_joints(stack, ros2):
@@ -437,7 +446,8 @@ def test_topic_pub_joint_trajectory_moves_the_named_joints(stack, ros2):
     limits = joint_limits(stack.twin.robot)
     names = stack.twin.joints[:2]
     now = ros2.wait_for(
-        lambda: (p := _joint_positions(ros2, stack)) and all(j in p for j in names) and p, 20.0
+        lambda: (p := _joint_positions_or_none(ros2, stack)) and all(j in p for j in names) and p,
+        20.0,
     )
     assert now, "no /joint_states with the two joints"
     goal = {}
@@ -465,7 +475,7 @@ def test_topic_pub_joint_trajectory_moves_the_named_joints(stack, ros2):
     assert pub.returncode == 0, pub.stdout + pub.stderr
 
     def arrived():
-        p = _joint_positions(ros2, stack)
+        p = _joint_positions_or_none(ros2, stack) or {}
         return p if all(j in p and abs(p[j] - goal[j]) < 0.05 for j in names) else None
 
     reached = ros2.wait_for(arrived, 15.0, interval_s=0.5)

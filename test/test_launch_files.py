@@ -194,6 +194,7 @@ def test_twin_command_names_declared_arguments(robot) -> None:
     given = dict(w.split(":=", 1) for w in words[4:])
     assert set(given) <= set(_declared(ROBOT_LAUNCH[robot])), sorted(given)
     assert given["sim"] == "true"
+    assert given["use_sim_time"] == "true"  # the twin's lockstep /clock
     assert given["port"] == config.port_link
     assert (given["command_port"], given["data_port"]) == (
         str(config.natnet_command_port),

@@ -213,7 +213,7 @@ def one_host(tmp_path_factory: pytest.TempPathFactory) -> dict:
         port = _read_json_line(proc, "twin", 60.0, log)
         os.environ.update(env)  # robot_sim.stack starts its nodes with this environment
         mocap = {"multicast": "false", **ports}
-        with Stack(snake_stack(port, mocap), tmp / "logs") as stack:
+        with Stack(snake_stack(port, mocap, sim_time=False), tmp / "logs") as stack:
             recorded = _read_json_line(proc, "trial", 120.0, log)
             stack.check()
         print(log.read_text())
@@ -235,7 +235,7 @@ def _node_specs(port: str, bed: netns_testbed.Testbed, natnet: str):
         "local_address": bed.hosts["lab"].address,
         "multicast": "true" if natnet == "multicast" else "false",
     }
-    specs = {s.package: s for s in snake_stack(port, mocap)}
+    specs = {s.package: s for s in snake_stack(port, mocap, sim_time=False)}
     robot = [specs[p] for p in ("dynamixel_driver", "virtual_chassis_odom", "gait_planner")]
     return robot, [specs["mocap_bridge"]]
 

@@ -1,16 +1,23 @@
 """The whole stack over real DDS for a few seconds, on the simulated snake.
 
 The digital twin (MuJoCo, 16 emulated AX-12A on a pty, NatNet ground truth) in its own
-process; driver, odometry, mocap bridge and gait planner as separate processes from their
-installed executables. A sidewinding trial: the planner's trajectory must reach the
-emulated servos (the joint states the driver reads back follow the gait), odometry and
-mocap poses must flow, and the odometry must agree with the ground truth in the direction
-of motion.
+process, in lockstep: it publishes ``/clock`` and steps one driver period once the driver
+has read every servo; driver, odometry, mocap bridge and gait planner as separate processes
+from their installed executables, all on ``use_sim_time``. A sidewinding trial: every
+``/joint_states`` message complete and exactly one control period apart in simulated time,
+the joints read back follow the gait, one odometry message per joint state, mocap at 120 Hz
+of simulated time, and the odometry agrees with the ground truth in the direction of motion.
+
+Run twice: with the driver's production timing (``config/snake16.yaml``'s 4 ms packet
+timeout), and with the twin's parameter file (250 ms) beside four CPU-bound processes.
 """
 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +33,42 @@ from robot_sim.twin_process import TwinProcess
 from virtual_chassis_odom import read_trial, relative_pose
 
 
+@pytest.fixture
+def cpu_hogs():
+    """``cpu_hogs(n)``: n CPU-bound processes until the test ends (killed by PID)."""
+    procs: list[subprocess.Popen] = []
+
+    def start(n: int) -> None:
+        for _ in range(n):
+            procs.append(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
+
+    yield start
+    for p in procs:
+        p.kill()
+        p.wait()
+
+
 @pytest.mark.dds
 @pytest.mark.slow
 def test_sidewinding_through_the_whole_stack(ros_domain_id: int, tmp_path: Path) -> None:
+    """With the driver's production packet timeout (4 ms, the robot's file): what holds on a
+    VM whose virtual CPUs stall for tens of ms now and then (tools/host_stalls.py): a reply
+    that comes later than 4 ms in wall time is missed, so a few messages may lack a joint."""
+    _sidewinding_trial(ros_domain_id, tmp_path, {"packet_timeout_ms": "4.0"}, max_partial=0.05)
+
+
+@pytest.mark.dds
+@pytest.mark.slow
+def test_sidewinding_beside_four_cpu_hogs(ros_domain_id: int, tmp_path: Path, cpu_hogs) -> None:
+    """The twin's parameter file (250 ms packet timeout) and four CPU-bound processes on this
+    2-core machine: lockstep makes the load slow the run down, nothing else."""
+    cpu_hogs(4)
+    _sidewinding_trial(ros_domain_id, tmp_path, {}, max_partial=0.0)
+
+
+def _sidewinding_trial(
+    ros_domain_id: int, tmp_path: Path, driver: dict[str, str], max_partial: float
+) -> None:
     from robot_sim.ros_trials import TrialRunner
 
     spec = TrialSpec("sidewinding_test", "sidewinding", 0.0, 1, 3.0, "test", 0)
@@ -45,8 +85,10 @@ def test_sidewinding_through_the_whole_stack(ros_domain_id: int, tmp_path: Path)
             "command_port": str(config.natnet_command_port),
             "data_port": str(config.natnet_data_port),
         }
-        with Stack(snake_stack(twin.port_name, mocap), tmp_path / "logs") as stack:
-            runner = TrialRunner(names, domain_id=ros_domain_id)
+        specs = snake_stack(twin.port_name, mocap)
+        specs[0] = replace(specs[0], overrides={**specs[0].overrides, **driver})
+        with Stack(specs, tmp_path / "logs") as stack:
+            runner = TrialRunner(names, domain_id=ros_domain_id, twin=twin)
             try:
                 runner.wait_for_stack(timeout_s=60.0)
                 recorded = run_trial(runner, twin, spec, tmp_path / spec.name)
@@ -57,14 +99,21 @@ def test_sidewinding_through_the_whole_stack(ros_domain_id: int, tmp_path: Path)
     trial = bag.trial
     duration = spec.duration
     counts = recorded.counts
-    # Joint states at the driver's rate, mocap at ~120 Hz, and one odometry message for every
-    # complete joint state, at its stamp (the node skips joint states that lack a joint, which
-    # the driver publishes when a servo missed its reply; recorded_odom is None if any
-    # complete one has no odometry).
-    assert counts["/joint_states"] > 10 * duration
-    assert bag.recorded_odom is not None and len(bag.recorded_odom) == len(bag.trial.stamps_ns)
-    assert bag.rejected < 0.5 * counts["/joint_states"], f"{bag.rejected} partial joint states"
-    assert counts["/mocap/snake16/pose"] > 60 * duration
+    # Joint states one control period apart in simulated time (the bag holds the lead, the
+    # gait and a moment after the stop), mocap at 120 Hz of simulated time, and one odometry
+    # message for every complete joint state, at its stamp (the node skips joint states
+    # that lack a joint; recorded_odom is None if any complete one has no odometry).
+    stamps = np.array(sorted(bag.trial.stamps_ns))
+    span = (stamps[-1] - stamps[0]) * 1e-9
+    assert span >= duration
+    assert bag.read == counts["/joint_states"]
+    assert bag.rejected <= max_partial * bag.read, f"{bag.rejected} partial: {bag.dropped}"
+    if max_partial == 0.0:  # every cycle published, complete, each 25 ms after the previous
+        assert {k: n for k, n in bag.dropped.items() if n and k != "outside_truth"} == {}
+        assert np.all(np.diff(stamps) == 25_000_000), np.unique(np.diff(stamps))
+    assert bag.recorded_odom is not None and len(bag.recorded_odom) == len(stamps)
+    poses = counts["/mocap/snake16/pose"]
+    assert abs(poses - 120 * span) <= 3, f"{poses} mocap poses over {span:.3f} s"
     # The trajectory reached the servos: the joints read back move as the gait says, from
     # the planner's start (its first trajectory's stamp; before it the robot holds the gait's
     # shape at phase 0).
@@ -74,7 +123,8 @@ def test_sidewinding_through_the_whole_stack(ros_domain_id: int, tmp_path: Path)
     expected = joint_angles(spec.gait(), since_start)
     assert np.ptp(q, axis=0).max() > 0.5
     moving = np.abs(q - expected).mean()
-    assert moving < 0.15, f"joint states stray {moving:.3f} rad on average from the gait"
+    # the servos follow a goal one control period behind and at most at their no-load speed
+    assert moving < 0.1, f"joint states stray {moving:.3f} rad on average from the gait"
     # Odometry and ground truth agree in the direction of motion (start frames).
     truth = relative_pose(trial.true_poses[0], trial.true_poses)[-1, :2]
     est = relative_pose(bag.recorded_odom[0], bag.recorded_odom)[-1, :2]

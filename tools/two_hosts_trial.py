@@ -111,6 +111,10 @@ def _trial(args: argparse.Namespace) -> int:
     from robot_sim.twin_process import TwinProcess
 
     config = TwinConfig(
+        # wall-clock time: the trial is about the two hosts' clocks (NatNet's server clock
+        # against the robot's), which a lockstep /clock would replace
+        clock="wall",
+        real_time_factor=1.0,
         port_link=args.port_link,
         natnet_multicast=args.natnet == "multicast",
         natnet_command_port=args.command_port,

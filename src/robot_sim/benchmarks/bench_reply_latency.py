@@ -151,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
             client.close()
         config = TwinConfig.for_robot(
             "quadruped",
+            clock="wall",  # the free-running twin's replies (lockstep answers between steps)
+            real_time_factor=1.0,
             port_link=str(Path(tmp) / "tty_twin"),
             natnet_multicast=False,
             natnet_command_port=0,

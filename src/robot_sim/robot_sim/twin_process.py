@@ -253,8 +253,9 @@ class TwinProcess:
 def launch_command(twin: Twin) -> str:
     """The ``ros2 launch`` command that connects the robot's stack to this running twin.
 
-    Its pty link, NatNet ports and multicast group as launch arguments, and ``sim:=true`` (the
-    driver's ``config/<robot>_sim.yaml``: packet timeout for emulated servos).
+    Its pty link, NatNet ports and multicast group as launch arguments, ``sim:=true`` (the
+    driver's ``config/<robot>_sim.yaml``: packet timeout for emulated servos) and, in
+    lockstep, ``use_sim_time:=true``.
     """
     c = twin.config
     args = [
@@ -272,7 +273,7 @@ def launch_command(twin: Twin) -> str:
         f"data_port:={twin.natnet.data_port}",
         f"rigid_body:={c.body_name}",
     ]
-    if twin.lockstep:
+    if c.clock == "lockstep":  # every node on the twin's /clock
         args.append("use_sim_time:=true")
     return " ".join(args)
 
