@@ -95,7 +95,9 @@ def run_snake_trials(
     bags.mkdir(parents=True, exist_ok=True)
     logs.mkdir(parents=True, exist_ok=True)
     names = actuated_joint_names("snake16")
-    info: dict = {"clock": config.clock, "pacing": config.real_time_factor, "trials": []}
+    rate = config.real_time_factor
+    pacing = "as fast as it goes" if math.isinf(rate) else f"at most {rate:g}x real time"
+    info: dict = {"clock": config.clock, "pacing": pacing, "trials": []}
     t_wall = time.monotonic()
     say("starting the snake's digital twin (MuJoCo, 16 emulated AX-12A, NatNet 4.1 at 120 Hz)")
     with TwinProcess(config, log_path=str(logs / "twin.log")) as twin:

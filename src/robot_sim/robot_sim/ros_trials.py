@@ -19,6 +19,7 @@ the ROS clock (service round trips do not enter).
 
 from __future__ import annotations
 
+import struct
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -38,13 +39,24 @@ from mocap_bridge.recorder import BagRecorder
 from mocap_bridge.ros_recording import message_class
 from robot_sim.errors import SimError
 
-__all__ = ["RECORDED_TOPICS", "RecordedGait", "TrialRunner"]
+__all__ = ["RECORDED_TOPICS", "RecordedGait", "TrialRunner", "header_stamp_ns"]
 
 RECORDED_TOPICS = {
     "/joint_states": "sensor_msgs/msg/JointState",
     "/odom": "nav_msgs/msg/Odometry",
     "/mocap/snake16/pose": "geometry_msgs/msg/PoseStamped",
 }
+
+
+def header_stamp_ns(data: bytes) -> int | None:
+    """The ``header.stamp`` (ns) of a serialized message that starts with a
+    ``std_msgs/Header`` (JointState, Odometry, PoseStamped, JointTrajectory), read from its
+    CDR bytes (4 bytes of encapsulation, then int32 sec and uint32 nanosec, in the byte order
+    the encapsulation names), or ``None`` if too short."""
+    if len(data) < 12:
+        return None
+    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def _parameter(name: str, value: object) -> Parameter:
@@ -111,6 +123,10 @@ class TrialRunner:
         )
         self.counts: dict[str, int] = dict.fromkeys(self.topics, 0)
         self._recorder: BagRecorder | None = None
+        # with a twin: the bag takes the messages stamped inside this window (simulated ns),
+        # whenever DDS delivers them, so that what a bag holds does not depend on delivery
+        self._window: tuple[int, int | None] | None = None
+        self.recorded: dict[str, int] = dict.fromkeys(self.topics, 0)
         self._clock = self.node.get_clock()
         for topic, msgtype in self.topics.items():
             self.node.create_subscription(
@@ -125,8 +141,14 @@ class TrialRunner:
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.counts[topic] += 1
-        if self._recorder is not None:  # at its receive time, as ros2 bag record does
-            self._recorder.write(topic, data, self._clock.now().nanoseconds)
+        if self._recorder is None:
+            return
+        if self._window is not None:
+            stamp, (lo, hi) = header_stamp_ns(data), self._window
+            if stamp is None or stamp < lo or (hi is not None and stamp > hi):
+                return
+        self._recorder.write(topic, data, self._clock.now().nanoseconds)  # at its receive
+        self.recorded[topic] += 1  # time, as ros2 bag record does
 
     def _on_plan(self, msg: JointTrajectory) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -161,6 +183,12 @@ class TrialRunner:
             60.0 + 20.0 * seconds,
             f"{seconds:g} s of simulated time",
         )
+
+    def _drain(self, wall_s: float) -> None:
+        """Spin for ``wall_s`` of wall time (the twin held: messages already sent arrive)."""
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
         end = time.monotonic() + timeout_s
@@ -219,11 +247,13 @@ class TrialRunner:
         rest) before the start to ``after_s`` after the stop. The planner's gait, direction
         and phase are set beforehand.
         """
-        before = dict(self.counts)
+        before = dict(self.recorded)
         recorder = BagRecorder(str(bag))
         recorder.open()
         for topic, msgtype in self.topics.items():
             recorder.add_topic(topic, msgtype)
+        if self.twin is not None:  # held: now is the instant the bag starts at
+            self._window = (self._clock.now().nanoseconds, None)
         self._recorder = recorder
         try:
             self.spin_for(lead_s)
@@ -235,12 +265,16 @@ class TrialRunner:
             self.trigger("stop")
             stop_ns = self._first_plan(mark, False, "the planner's holding point")
             self.spin_for(after_s)
+            if self._window is not None:  # held at the bag's last instant: take the
+                self._window = (self._window[0], self._clock.now().nanoseconds)  # messages
+                self._drain(0.3)  # of the window still on their way, then close
         finally:
             self._recorder = None
+            self._window = None
             recorder.close()
         if stop_ns <= start_ns:
             raise SimError(f"{bag.name}: the planner stopped ({stop_ns}) before it started")
-        counts = {t: self.counts[t] - before[t] for t in self.topics}
+        counts = {t: self.recorded[t] - before[t] for t in self.topics}
         return RecordedGait(Path(bag), start_ns, stop_ns, counts)
 
     def close(self) -> None:

@@ -1,0 +1,71 @@
+#!/usr/bin/env python3
+"""Two `make demo` reports side by side: are their results the same, and how far apart?
+
+    python tools/compare_demo_reports.py results/demo/report.json /tmp/run2/report.json
+
+Prints every result figure the README's tables show (the snake's held-out odometry errors,
+paper's model and improved, and the quadruped's displacement per cycle through the stack)
+from both reports, their difference, and the largest difference of each kind; then the
+runs' metadata (wall time, load, lockstep steps without the driver). Exit 0, or 2 if a
+report cannot be read. Standard library only (runs from a clean clone).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+ERRORS = ("r_err_pct", "phi_err_deg", "theta_err_deg", "theta_err_pct")
+
+
+def figures(report: dict) -> dict[str, float]:
+    """``name -> value`` of the result figures of one report."""
+    out: dict[str, float] = {}
+    for gait, row in report.get("odometry", {}).items():
+        if not isinstance(row, dict) or "improved" not in row:
+            continue
+        for model, values in (("paper", row), ("improved", row["improved"])):
+            for key in ERRORS:
+                if isinstance(values.get(key), (int, float)):
+                    out[f"snake {gait} {model} {key}"] = float(values[key])
+    for gait, row in report.get("quadruped_trials", {}).get("gaits", {}).items():
+        value = row.get("displacement_per_cycle_m")
+        if isinstance(value, (int, float)):
+            out[f"quadruped {gait} cm/cycle"] = 100.0 * float(value)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2:
+        print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
+        return 2
+    try:
+        a, b = (json.loads(Path(p).read_text()) for p in args)
+    except (OSError, ValueError) as exc:
+        print(f"compare_demo_reports: {exc}", file=sys.stderr)
+        return 2
+    fa, fb = figures(a), figures(b)
+    worst: dict[str, float] = {}
+    print(f"{'figure':44s} {'A':>10s} {'B':>10s} {'B - A':>10s}")
+    for name in sorted(set(fa) | set(fb)):
+        va, vb = fa.get(name), fb.get(name)
+        if va is None or vb is None:
+            print(f"{name:44s} {va!s:>10s} {vb!s:>10s}   (only in one)")
+            continue
+        d = vb - va
+        kind = name.split()[-1]
+        worst[kind] = max(worst.get(kind, 0.0), abs(d))
+        print(f"{name:44s} {va:10.4f} {vb:10.4f} {d:+10.4f}")
+    print("largest |B - A|: " + ", ".join(f"{k} {v:.4g}" for k, v in sorted(worst.items())))
+    for label, r in (("A", a), ("B", b)):
+        run = r.get("run", {})
+        keys = ("commit", "date", "wall_time_s", "load_avg_1_5_15", "clock", "pacing")
+        keys += ("simulated_s", "lockstep_grace_steps")
+        print(f"{label}: " + ", ".join(f"{k} {run.get(k)}" for k in keys if k in run))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
