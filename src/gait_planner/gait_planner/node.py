@@ -338,6 +338,9 @@ class GaitPlannerNode(Node):
             )
         ramp_s = self.gen.start(now, q, self._param("ramp_velocity_scale"))
         self._publish_plan(now_ns)  # the first point is the measured pose
+        # re-published every publish_period_s from the start: the plans a run sends (their
+        # stamps, hence the driver's interpolation grid) do not depend on when the node began
+        self.timer.reset()
         return True, f"running (ramp of {ramp_s:.2f} s from the measured pose)"
 
     def _on_joint_state(self, msg: JointState) -> None:

@@ -127,6 +127,7 @@ class TrialRunner:
         # whenever DDS delivers them, so that what a bag holds does not depend on delivery
         self._window: tuple[int, int | None] | None = None
         self.recorded: dict[str, int] = dict.fromkeys(self.topics, 0)
+        self._last_joint_state_ns = 0
         self._clock = self.node.get_clock()
         for topic, msgtype in self.topics.items():
             self.node.create_subscription(
@@ -141,6 +142,8 @@ class TrialRunner:
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.counts[topic] += 1
+        if topic == "/joint_states":
+            self._last_joint_state_ns = max(self._last_joint_state_ns, header_stamp_ns(data) or 0)
         if self._recorder is None:
             return
         if self._window is not None:
@@ -183,6 +186,14 @@ class TrialRunner:
             60.0 + 20.0 * seconds,
             f"{seconds:g} s of simulated time",
         )
+        # Held there: what follows (a start, a stop) must see the driver's cycle of this
+        # instant, as the planner's measured pose does: wait for its /joint_states, then a
+        # moment for the other subscribers' copies.
+        now = self._clock.now().nanoseconds
+        self.spin_until(
+            lambda: self._last_joint_state_ns >= now, 30.0, "the driver's joint states now"
+        )
+        self._drain(0.05)
 
     def _drain(self, wall_s: float) -> None:
         """Spin for ``wall_s`` of wall time (the twin held: messages already sent arrive)."""
