@@ -125,6 +125,7 @@ def twin(robot, ros2, conformance_domain, daemon, tmp_path_factory):
         stdin=subprocess.DEVNULL,
         start_new_session=True,
         preexec_fn=ros2.default_sigint,
+        env=ros2.env(conformance_domain),  # its /clock on the stack's domain
     )
     try:
         ready = ros2.wait_for(lambda: command_file.is_file() or proc.poll() is not None, 60.0)

@@ -147,6 +147,8 @@ def run_snake_trials(
                 info["wall_time_s"] = round(time.monotonic() - t_wall, 1)
                 info["simulated_s"] = round(stats["clock_s"], 3)
                 info["lockstep_grace_steps"] = stats["lockstep_grace_steps"]
+                for part, seconds in stats["lockstep_wall_s"].items():  # where the time went
+                    info[f"lockstep_wall_s_{part}"] = seconds
             finally:
                 runner.close()
     return info

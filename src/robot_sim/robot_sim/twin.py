@@ -199,6 +199,9 @@ class Twin:
         self._holding = False
         self.steps = 0  #: lockstep steps taken
         self.grace_steps = 0  #: of which taken without the driver's reads (after the grace)
+        #: wall s of the steps: from /clock to the cycle's goals, the physics, and waiting for
+        #: the rest of the cycle's reads after the physics (the hold excluded)
+        self.lockstep_wall_s = dict.fromkeys(("until_goals", "physics", "reads_after_physics"), 0.0)
         self._next_frame_ns = 0
         if self.lockstep:
             self.bus.on_access = self._cycle.on_access
@@ -419,7 +422,8 @@ class Twin:
             if self.on_clock is not None:
                 self.on_clock(self.clock_ns)
             self._hold()
-            until = time.monotonic() + self.config.lockstep_grace_s
+            t0 = time.monotonic()
+            until = t0 + self.config.lockstep_grace_s
             # the physics may start once this cycle's goals are in (the reads that follow
             # see the registers of t_k, written at the end of the previous step), or after
             # the reads if the cycle wrote none ...
@@ -427,12 +431,18 @@ class Twin:
             cycle.wait(cycle.goals, until, self._stop)
             if self._stop.is_set():
                 break
+            t1 = time.monotonic()
             state = self._lockstep_physics(period_ns // tick_ns)
+            t2 = time.monotonic()
             # ... and the feedback of t_k+1 is written once they are done
             if not cycle.wait(cycle.reads, until, self._stop):
                 self.grace_steps += 1
             self._write_feedback(state)  # the registers of t_k+1, for the next cycle
             self.steps += 1
+            w = self.lockstep_wall_s  # where the wall time of a step goes
+            w["until_goals"] += t1 - t0
+            w["physics"] += t2 - t1
+            w["reads_after_physics"] += time.monotonic() - t2
             self.pacer.wait(self.clock_ns * 1e-9)
 
     def _hold(self) -> None:

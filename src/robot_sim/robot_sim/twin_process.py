@@ -95,6 +95,9 @@ def _serve(config: TwinConfig) -> int:
                         "overruns": p.overruns,
                         "lockstep_steps": twin.steps,
                         "lockstep_grace_steps": twin.grace_steps,
+                        "lockstep_wall_s": {
+                            k: round(v, 3) for k, v in twin.lockstep_wall_s.items()
+                        },
                     },
                 )
             elif command == "hold_at":
