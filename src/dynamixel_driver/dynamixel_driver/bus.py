@@ -55,7 +55,13 @@ from typing import Any
 import dynamixel_sdk as sdk
 import serial
 
-from dynamixel_driver.control_table import ServoModel, model_by_name
+from dynamixel_driver.control_table import (
+    Field,
+    ModelMismatchError,
+    ServoModel,
+    model_by_name,
+    model_by_number,
+)
 from dynamixel_driver.errors import DynamixelError
 from dynamixel_driver.protocol import (
     P2_ALERT,
@@ -63,11 +69,17 @@ from dynamixel_driver.protocol import (
     decode_p1_error,
     decode_p2_error,
 )
+from dynamixel_driver.latency import (
+    LATENCY_OK_MS,
+    latency_timer_ms,
+    latency_warning,
+    predicted_cycle_s,
+)
 from dynamixel_driver.units import (
     effort_from_load,
     rad_from_ticks,
     rad_s_from_speed,
-    volts_from_raw,
+    volts,
 )
 
 __all__ = [
@@ -94,8 +106,7 @@ INVALID_REASONS = ("length", "error_status", "out_of_range")
 # range, checksum, instruction (e-manual, Protocol 1.0 "Status Packet"). The other bits
 # (input voltage 0x01, overheating 0x04, overload 0x20) are alarms: the data is still good.
 _P1_INSTRUCTION_ERRORS = 0x02 | 0x08 | 0x10 | 0x40
-# Present Speed / Present Load: 10 bits of magnitude and the direction bit 10 (e-manual).
-_SPEED_LOAD_MAX = 2047
+_POSITION_ROLES = frozenset({"present_position", "goal_position"})
 
 
 class Comm(enum.Enum):
@@ -350,6 +361,10 @@ class DynamixelBus:
         How often a stale servo is probed.
     clock : callable
         Monotonic clock in seconds (tests may pass a fake one).
+    sysfs_root : str
+        Where sysfs is mounted; the USB adapter's latency timer is read from
+        ``<sysfs_root>/bus/usb-serial/devices/<tty>/latency_timer`` at :meth:`open` (tests
+        pass a fake tree).
     """
 
     def __init__(
@@ -362,6 +377,7 @@ class DynamixelBus:
         stale_after: int = 3,
         probe_interval_s: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
+        sysfs_root: str = "/sys",
     ) -> None:
         if not servos:
             raise DynamixelError(f"no servos given for {device}")
@@ -385,8 +401,12 @@ class DynamixelBus:
             self.health[s.id] = ServoHealth(entry=s, model=model)
         self._port: BoundedPortHandler | None = None
         self._ph = {1.0: sdk.PacketHandler(1.0), 2.0: sdk.PacketHandler(2.0)}
-        self._range_checks: dict[tuple[str, int, int], list[tuple[int, int, int, int]]] = {}
+        self._range_checks: dict[tuple[str, int, int], list[tuple[int, int, Field]]] = {}
         self.port_error: str | None = None
+        self.sysfs_root = sysfs_root
+        self.latency_timer_ms: int | None = None  # read at open(); None: not a USB serial
+        self.latency_warning: str | None = None  # set at open() when the timer is above 1 ms
+        self._cycle_starts: deque[float] = deque(maxlen=51)  # read_feedback() start times
 
     # ------------------------------------------------------------------ port
     @property
@@ -397,7 +417,11 @@ class DynamixelBus:
         """Open the port and read each servo's return delay; DynamixelError if it cannot."""
         if self._port is not None:
             return
-        port = BoundedPortHandler(self.device, self.packet_timeout_ms)
+        self.latency_timer_ms = latency_timer_ms(self.device, self.sysfs_root)
+        self.latency_warning = latency_warning(self.device, self.latency_timer_ms)
+        # the adapter holds each reply this long: wait for it beyond the packet timeout
+        extra = max((self.latency_timer_ms or 0) - LATENCY_OK_MS, 0)
+        port = BoundedPortHandler(self.device, self.packet_timeout_ms + extra)
         try:
             if port.getCFlagBaud(self.baud_rate) <= 0:
                 raise DynamixelError(
@@ -413,10 +437,35 @@ class DynamixelBus:
             ) from exc
         self._port = port
         self.port_error = None
+        mismatches = []
         for dxl_id, h in self.health.items():
-            reply = self.read(dxl_id, "return_delay_time")
-            if reply.ok:
-                h.return_delay_time = reply.value
+            # one READ from Model Number to Return Delay Time: what the servo is, and how
+            # long it waits before it answers (0..5 on the AX-12A, 0..9 on the X series)
+            number_f, delay_f = h.model.item("model_number"), h.model.item("return_delay_time")
+            start, length = number_f.address, delay_f.end - number_f.address
+            reply = self.read_block(dxl_id, start, length)
+            if not reply.ok:
+                continue  # silent or garbled: checked again at the next open
+            number = int.from_bytes(reply.data[: number_f.size], "little")
+            if number != h.model.model_number:
+                mismatches.append(self._mismatch(dxl_id, number))
+                continue
+            h.return_delay_time = reply.data[delay_f.address - start]
+        if mismatches:
+            self.port_error = "; ".join(mismatches)
+            self.close()
+            raise ModelMismatchError(self.port_error + ": fix the servo map or the servo")
+
+    def _mismatch(self, dxl_id: int, number: int) -> str:
+        h = self.health[dxl_id]
+        try:
+            found = f"{model_by_number(number).name} (model number {number})"
+        except DynamixelError:
+            found = f"model number {number}, a model without a data file"
+        return (
+            f"servo {dxl_id} ({h.entry.joint}): the servo map says {h.model.name} "
+            f"(model number {h.model.model_number}), the servo reports {found}"
+        )
 
     def close(self) -> None:
         if self._port is not None:
@@ -496,25 +545,27 @@ class DynamixelBus:
 
     def _hardware_error(self, dxl_id: int) -> tuple[str, ...]:
         h = self.health[dxl_id]
-        if not h.model.has("hardware_error_status"):
+        if not h.model.has_role("hardware_error"):
             return ("alert",)
-        f = h.model.field("hardware_error_status")
+        f = h.model.item("hardware_error")
         data, result, error = self._raw_read(dxl_id, f.address, 1)
         if result != sdk.COMM_SUCCESS or len(data) != 1 or self._instruction_error(h.model, error):
             return ("alert",)
         h.hardware_error = data[0]
         return decode_hardware_error(h.model.hardware_error_bits, data[0]) or ("alert",)
 
-    def _value_range(self, model: ServoModel, name: str) -> tuple[int, int] | None:
-        """Range a value read back from item ``name`` must be in (None: any value fits)."""
-        if name in ("present_position", "goal_position"):
-            return 0, model.position_max_ticks
-        if name in ("present_speed", "present_load"):
-            return 0, _SPEED_LOAD_MAX
-        f = model.field(name)
-        if f.min is not None and f.max is not None:
-            return f.min, f.max
-        return None
+    @staticmethod
+    def _valid_raw(model: ServoModel, f: Field, raw: int) -> bool:
+        """A value read back from item ``f`` is one the servo can report.
+
+        Positions: within the model's position range (0..1023 on the AX-12A, 0..4095 on the
+        X series in position control mode), decoded by the item's encoding; other items:
+        within their write range where they have one, else well formed for their encoding
+        (sign-magnitude at bit 10: nothing above bit 10, i.e. 0..2047).
+        """
+        if f.role in _POSITION_ROLES:
+            return model.position_min_ticks <= f.decode(raw) <= model.position_max_ticks
+        return f.in_range(raw)
 
     def _invalid(self, dxl_id: int, reply: Reply, start: int, length: int) -> str:
         """Why a READ reply of ``length`` bytes from ``start`` is not data ("" if it is).
@@ -531,17 +582,15 @@ class DynamixelBus:
             return "error_status"
         key = (model.name, start, length)
         checks = self._range_checks.get(key)
-        if checks is None:  # (offset, end, lo, hi) of each whole item in the block, once
+        if checks is None:  # (offset, end, item) of each whole item in the block, once
             checks = self._range_checks[key] = [
-                (f.address - start, f.end - start, *bounds)
+                (f.address - start, f.end - start, f)
                 for f in model.fields
-                if start <= f.address
-                and f.end <= start + length
-                and (bounds := self._value_range(model, f.name)) is not None
+                if start <= f.address and f.end <= start + length
             ]
         d = reply.data
-        for a, b, lo, hi in checks:
-            if not lo <= int.from_bytes(d[a:b], "little") <= hi:
+        for a, b, f in checks:
+            if not self._valid_raw(model, f, int.from_bytes(d[a:b], "little")):
                 return "out_of_range"
         return ""
 
@@ -582,7 +631,7 @@ class DynamixelBus:
         if f.min is not None and f.max is not None and not f.min <= int(value) <= f.max:
             raise DynamixelError(f"{h.model.name} {name} takes {f.min}..{f.max}, not {value}")
         ph = self._ph[h.model.protocol]
-        data = list(int(value).to_bytes(f.size, "little"))
+        data = list(f.raw_of(int(value)).to_bytes(f.size, "little"))
         result, error = self._call(
             ph.writeTxRx,
             self._port,
@@ -612,7 +661,8 @@ class DynamixelBus:
         Protocol 2.0: the REBOOT instruction (RAM back to defaults, Hardware Error Status
         cleared if the condition is gone; torque is off afterwards). Protocol 1.0 has no
         REBOOT: the AX-12A's alarm shutdown sets Torque Limit (34) to 0, so restore it from
-        Max Torque (14), as the e-manual describes.
+        Max Torque (14), as the e-manual describes (items by role: ``torque_limit``,
+        ``max_torque``).
         """
         h = self.health[dxl_id]
         if h.model.protocol == 2.0:
@@ -621,10 +671,12 @@ class DynamixelBus:
             )
             reply = self._reply(dxl_id, b"", result, error)
         else:
-            max_torque = self.read(dxl_id, "max_torque")
+            if not (h.model.has_role("max_torque") and h.model.has_role("torque_limit")):
+                return Reply(Comm.OK, invalid="error_status", flags=("no reboot on this model",))
+            max_torque = self.read(dxl_id, h.model.item("max_torque").name)
             if not max_torque.ok:
                 return max_torque
-            reply = self.write(dxl_id, "torque_limit", max_torque.value)
+            reply = self.write(dxl_id, h.model.item("torque_limit").name, max_torque.value)
         if reply.ok:
             h.hardware_error = 0
             h.alarms_seen.clear()
@@ -636,10 +688,12 @@ class DynamixelBus:
         groups: dict[tuple[float, int, int], dict[int, int]] = {}
         for dxl_id, value in ticks.items():
             h = self.health[dxl_id]
-            f = h.model.field("goal_position")
+            f = h.model.item("goal_position")
             if not f.min <= int(value) <= f.max:  # type: ignore[operator]
                 raise DynamixelError(f"goal {value} for servo {dxl_id} is outside {f.min}..{f.max}")
-            groups.setdefault((h.model.protocol, f.address, f.size), {})[dxl_id] = int(value)
+            groups.setdefault((h.model.protocol, f.address, f.size), {})[dxl_id] = f.raw_of(
+                int(value)
+            )
         for (proto, address, size), values in groups.items():
             group = sdk.GroupSyncWrite(self._require_port(), self._ph[proto], address, size)
             for dxl_id, value in values.items():
@@ -658,6 +712,7 @@ class DynamixelBus:
         (a servo never read validly is absent); a servo that did not answer is absent.
         """
         now = self._clock()
+        self._cycle_starts.append(time.monotonic())
         out: dict[int, Feedback] = {}
         groups: dict[tuple[int, int], list[int]] = {}
         for dxl_id, h in self.health.items():
@@ -690,6 +745,30 @@ class DynamixelBus:
                 )
                 self._record(dxl_id, reply, start, length, out)
         return out
+
+    @property
+    def cycle_rate_hz(self) -> float | None:
+        """Achieved control cycles a second: the reads of feedback over the last (up to) 50
+        cycles, start to start (None before two cycles)."""
+        t = self._cycle_starts
+        if len(t) < 2 or t[-1] <= t[0]:
+            return None
+        return (len(t) - 1) / (t[-1] - t[0])
+
+    def predicted_cycle_s(self, latency_ms: float | None = None) -> float:
+        """What one cycle (goals written, feedback read) costs on this bus at best.
+
+        Bytes on the line at the baud rate, the servos' return delays, and the USB adapter's
+        latency timer once per transaction that waits for a reply
+        (:func:`dynamixel_driver.latency.predicted_cycle_s`); ``latency_ms`` defaults to the
+        timer read at :meth:`open` (0 where none was found).
+        """
+        lat = self.latency_timer_ms if latency_ms is None else latency_ms
+        return predicted_cycle_s(
+            [(h.model, h.return_delay_time) for h in self.health.values() if not h.stale],
+            self.baud_rate,
+            float(lat or 0.0),
+        )
 
     def _single_feedback(self, dxl_id: int, out: dict[int, Feedback]) -> None:
         start, length = self.health[dxl_id].model.feedback_block
@@ -734,12 +813,14 @@ class DynamixelBus:
         h.stale = False
         m, e, d = h.model, h.entry, reply.data
 
-        def item(name: str) -> int:
-            f = m.field(name)
+        def item(role: str) -> int:
+            f = m.item(role)
             return int.from_bytes(d[f.address - start : f.end - start], "little")
 
-        pos, spd, load = item("present_position"), item("present_speed"), item("present_load")
-        volt, temp = item("present_voltage"), item("present_temperature")
+        pos = m.item("present_position").decode(item("present_position"))
+        spd, load = item("present_velocity"), item("effort")
+        volt = item("present_voltage")
+        temp = m.item("present_temperature").decode(item("present_temperature"))
         fb = Feedback(
             id=dxl_id,
             joint=e.joint,
@@ -752,7 +833,7 @@ class DynamixelBus:
             position_rad=rad_from_ticks(pos, e),
             velocity_rad_s=rad_s_from_speed(spd, e),
             effort=effort_from_load(load, e),
-            voltage_v=volts_from_raw(volt),
+            voltage_v=volts(volt, m),
             flags=reply.flags,
         )
         h.last_feedback = fb
@@ -771,9 +852,11 @@ class DynamixelBus:
 
         For each servo, in order (each step a WRITE/READ with its status packet):
 
-        1. WRITE Moving Speed from ``moving_speed`` (raw register value, e.g.
-           :func:`~dynamixel_driver.units.moving_speed_from_rad_s`) where given and the model
-           has the item, so the servo's own speed limit is in force before it can move;
+        1. WRITE the speed limit item (role ``speed_limit``: Moving Speed on the AX-12A and
+           XL-320, Profile Velocity on the X series) from ``moving_speed`` (raw register
+           value, e.g. :func:`~dynamixel_driver.units.moving_speed_from_rad_s`) where given
+           and the model has the role, so the servo's own speed limit is in force before it
+           can move;
         2. READ Present Position, validated (length, no instruction error, 0..max tick);
         3. WRITE Goal Position = that present position;
         4. READ Goal Position .. Present Position in one block (validated): the goal must be
@@ -798,27 +881,29 @@ class DynamixelBus:
         self, dxl_id: int, speed: int | None, tolerance_ticks: int, attempts: int
     ) -> ArmResult:
         m = self.health[dxl_id].model
-        if speed is not None and m.has("moving_speed"):
-            reply = self.write(dxl_id, "moving_speed", int(speed))
+        if speed is not None and m.has_role("speed_limit"):
+            reply = self.write(dxl_id, m.item("speed_limit").name, int(speed))
             if not reply.ok:
                 return ArmResult(False, f"moving speed not written ({reply.reason})", None)
-        goal_f, present_f = m.field("goal_position"), m.field("present_position")
+        goal_f, present_f = m.item("goal_position"), m.item("present_position")
         start = min(goal_f.address, present_f.address)
         length = max(goal_f.end, present_f.end) - start
-        present = self.read(dxl_id, "present_position")
+        present = self.read(dxl_id, present_f.name)
         if not present.ok:
             return ArmResult(False, f"present position unreadable ({present.reason})", None)
-        target = present.value
+        target = present_f.decode(present.value)
         for _ in range(max(int(attempts), 1)):
-            reply = self.write(dxl_id, "goal_position", target)
+            reply = self.write(dxl_id, goal_f.name, target)
             if not reply.ok:
                 return ArmResult(False, f"goal {target} not written ({reply.reason})", target)
             back = self.read_block(dxl_id, start, length)
             if not back.ok:
                 return ArmResult(False, f"goal not read back ({back.reason})", target)
-            goal = int.from_bytes(back.data[goal_f.address - start : goal_f.end - start], "little")
-            now = int.from_bytes(
-                back.data[present_f.address - start : present_f.end - start], "little"
+            goal = goal_f.decode(
+                int.from_bytes(back.data[goal_f.address - start : goal_f.end - start], "little")
+            )
+            now = present_f.decode(
+                int.from_bytes(back.data[present_f.address - start : present_f.end - start], "little")
             )
             if goal != target:
                 return ArmResult(False, f"goal read back {goal}, written {target}", target)
@@ -827,10 +912,11 @@ class DynamixelBus:
             target = now  # it moved while limp: follow it and verify again
         else:
             return ArmResult(False, f"position still moving ({now} vs goal {target})", target)
-        reply = self.write(dxl_id, "torque_enable", 1)
+        torque_f = m.item("torque_enable")
+        reply = self.write(dxl_id, torque_f.name, 1)
         if not reply.ok:
             return ArmResult(False, f"torque enable not confirmed ({reply.reason})", target)
-        torque = self.read(dxl_id, "torque_enable")
+        torque = self.read(dxl_id, torque_f.name)
         if not torque.ok or torque.value != 1:
             why = torque.reason if not torque.ok else f"reads {torque.value}"
             return ArmResult(False, f"torque enable not confirmed ({why})", target)
@@ -860,39 +946,37 @@ class DynamixelBus:
 
     def _status_one(self, dxl_id: int) -> ServoStatus:
         m = self.health[dxl_id].model
-        names = [
+        roles = [
             "temperature_limit",
             "min_voltage_limit",
             "max_voltage_limit",
             "torque_enable",
-            "torque_limit",
             "present_voltage",
             "present_temperature",
         ]
-        if m.has("hardware_error_status"):
-            names.append("hardware_error_status")
-        fs = {n: m.field(n) for n in names}
+        roles += [r for r in ("torque_limit", "hardware_error") if m.has_role(r)]
+        fs = {r: m.item(r) for r in roles}
         start = min(f.address for f in fs.values())
         length = max(f.end for f in fs.values()) - start
         reply = self.read_block(dxl_id, start, length)
         if not reply.ok:
             return ServoStatus(None, (), None, None, None, None, None, reply.reason)
         v = {
-            n: int.from_bytes(reply.data[f.address - start : f.end - start], "little")
-            for n, f in fs.items()
+            r: f.decode(int.from_bytes(reply.data[f.address - start : f.end - start], "little"))
+            for r, f in fs.items()
         }
         alarms = set(reply.flags) & ALARM_FLAGS
-        if "hardware_error_status" in v:
-            alarms |= set(decode_hardware_error(m.hardware_error_bits, v["hardware_error_status"]))
+        if "hardware_error" in v:
+            alarms |= set(decode_hardware_error(m.hardware_error_bits, v["hardware_error"]))
         return ServoStatus(
             torque_enabled=bool(v["torque_enable"]),
             alarms=tuple(sorted(alarms)),
             temperature_c=float(v["present_temperature"]),
             temperature_limit_c=float(v["temperature_limit"]),
-            voltage_v=volts_from_raw(v["present_voltage"]),
+            voltage_v=volts(v["present_voltage"], m),
             voltage_range_v=(
-                volts_from_raw(v["min_voltage_limit"]),
-                volts_from_raw(v["max_voltage_limit"]),
+                volts(v["min_voltage_limit"], m),
+                volts(v["max_voltage_limit"], m),
             ),
-            torque_limit=v["torque_limit"],
+            torque_limit=v.get("torque_limit"),
         )

@@ -1,18 +1,29 @@
-"""Servo models as data: the control tables of the AX-12A and the XL-320.
+"""Servo models as data: each model's control table is a YAML file in ``models/``.
 
-Every address, size, access, initial value and range below is the ROBOTIS e-manual's:
+A model file (``dynamixel_driver/models/<name>.yaml``, installed with the package) gives the
+model number, the protocol, the e-manual page it was read from (``source``), the position
+scale, and every control-table item with its address, size, access, area, initial value,
+write range, its ROLE (what the driver uses it for: ``goal_position``, ``present_velocity``,
+``speed_limit``, ...) and its ENCODING (``unsigned``, ``sign_magnitude_bit10``,
+``twos_complement``) with its unit. Models that share a layout (the X series) name a shared
+table (``extends: x_series``, ``models/tables/x_series.yaml``) and list only what differs.
 
-- AX-12A: https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/ ("Control Table of EEPROM
-  Area", "Control Table of RAM Area"; ranges from the "Control Table Data Range and Length
-  for Writing" of the AX/DX manuals).
-- XL-320: https://emanual.robotis.com/docs/en/dxl/x/xl320/ (same two tables, with Min/Max
-  columns). Note that on the XL-320 the Torque Limit is at 35 and the Present Position at
-  37 (address 34 and 36 are not used), unlike the AX-12A (34 and 36); several published
-  drivers copy the AX-12A addresses by mistake.
+Code never hard-codes an address or an encoding: it asks the model for the item of a role
+(``model.item("present_velocity")``) and lets the item decode its raw value
+(:meth:`Field.decode`). Adding a servo model is adding one data file (see the README).
 
-Code never hard-codes an address: it asks the model for a field by name
-(``model.field("goal_position")``). Adding another servo (an MX or X series model) means
-adding a :class:`ServoModel` to :data:`MODELS`, not changing code.
+Encodings (ROBOTIS e-manual):
+
+- ``unsigned``: the raw little-endian value.
+- ``sign_magnitude_bit10``: bits 0-9 the magnitude, bit 10 the direction (set: clockwise,
+  negative), as Present Speed / Present Load of the AX-12A and XL-320 ("Present Speed":
+  "0~1023 CCW, 1024~2047 CW").
+- ``twos_complement``: a signed integer of the item's size, as the X series' Present
+  Velocity / Present Current / Goal Position ("Present Velocity(128)": negative values are
+  the clockwise direction).
+
+Ranges (``min``/``max``) are of the item's integer value as the e-manual writes it: signed
+for two's-complement items, the raw register (e.g. 0..2047) otherwise.
 """
 
 from __future__ import annotations
@@ -21,29 +32,76 @@ import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+import yaml
 
 from dynamixel_driver.errors import DynamixelError
 
 __all__ = [
     "AX_12A",
+    "ENCODINGS",
     "FEEDBACK_FIELDS",
+    "FEEDBACK_ROLES",
     "MODELS",
     "XL_320",
     "Field",
+    "ModelMismatchError",
     "ServoModel",
+    "load_model_file",
     "model_by_name",
     "model_by_number",
 ]
 
-# The fields read back every control cycle; each model's feedback block is the contiguous
-# address range that covers them (one READ or one SYNC_READ per cycle).
-FEEDBACK_FIELDS = (
+ENCODINGS = ("unsigned", "sign_magnitude_bit10", "twos_complement")
+
+# The roles read back every control cycle; each model's feedback block is the contiguous
+# address range that covers them (one READ or one SYNC_READ per cycle). "effort" is the
+# model's present_load or present_current item.
+FEEDBACK_ROLES = (
     "present_position",
-    "present_speed",
-    "present_load",
+    "present_velocity",
+    "effort",
     "present_voltage",
     "present_temperature",
 )
+FEEDBACK_FIELDS = FEEDBACK_ROLES  # the former name
+_REQUIRED_ROLES = (
+    "model_number",
+    "id",
+    "return_delay_time",
+    "status_return_level",
+    "goal_position",
+    "present_position",
+    "present_velocity",
+    "present_voltage",
+    "present_temperature",
+    "torque_enable",
+    "temperature_limit",
+    "min_voltage_limit",
+    "max_voltage_limit",
+    "shutdown",
+    "moving",
+    "registered",
+)
+# e-manual units -> factor to SI (rpm -> rad/s, mA -> A, ...); "position" is the model's
+# position scale, "fraction" a part of full_scale, "" a raw count.
+_UNIT_TO_SI = {
+    "": 1.0,
+    "rpm": 2.0 * math.pi / 60.0,
+    "rev/min2": 2.0 * math.pi / 3600.0,
+    "mA": 1e-3,
+    "V": 1.0,
+    "C": 1.0,
+    "us": 1e-6,
+    "ms": 1e-3,
+    "percent": 0.01,
+}
+
+
+class ModelMismatchError(DynamixelError):
+    """A servo reports a model number other than its servo map entry's model."""
 
 
 @dataclass(frozen=True)
@@ -63,7 +121,21 @@ class Field:
     default : int or None
         Initial value; None where the e-manual gives "-" (set by the device at power-on).
     min, max : int or None
-        Valid range for writing; None for read-only items.
+        Valid range for writing (see the module docstring); None for read-only items.
+    role : str or None
+        What the driver uses the item for (``"present_velocity"``); None: not used by role.
+    encoding : str
+        One of :data:`ENCODINGS`.
+    unit : str
+        The e-manual's unit: ``"rpm"``, ``"mA"``, ``"V"``, ``"C"``, ``"us"``, ``"ms"``,
+        ``"percent"``, ``"position"`` (the model's position scale), ``"fraction"`` (a part of
+        ``full_scale``) or ``""`` (a count).
+    unit_value : float or None
+        How many ``unit`` one raw step is (0.111 for 0.111 rpm).
+    full_scale : int or None
+        For load / current items: the magnitude meaning 100 % of the maximum torque.
+    initial_from : str or None
+        Name of the item whose value this one takes at power-on (Torque Limit <- Max Torque).
     """
 
     name: str
@@ -74,6 +146,18 @@ class Field:
     default: int | None
     min: int | None = None
     max: int | None = None
+    role: str | None = None
+    encoding: str = "unsigned"
+    unit: str = ""
+    unit_value: float | None = None
+    full_scale: int | None = None
+    initial_from: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.encoding not in ENCODINGS:
+            raise DynamixelError(f"{self.name}: unknown encoding {self.encoding!r}")
+        if self.encoding == "sign_magnitude_bit10" and self.size < 2:
+            raise DynamixelError(f"{self.name}: sign-magnitude at bit 10 needs 2 bytes")
 
     @property
     def writable(self) -> bool:
@@ -83,6 +167,80 @@ class Field:
     def end(self) -> int:
         """One past the last address of the field."""
         return self.address + self.size
+
+    # ------------------------------------------------------------------ encodings
+    @property
+    def raw_max(self) -> int:
+        """Largest raw value the item's bytes hold."""
+        return 256**self.size - 1
+
+    @property
+    def value_bounds(self) -> tuple[int, int]:
+        """Smallest and largest value the encoding can represent."""
+        if self.encoding == "sign_magnitude_bit10":
+            return -0x3FF, 0x3FF
+        if self.encoding == "twos_complement":
+            half = 1 << (8 * self.size - 1)
+            return -half, half - 1
+        return 0, self.raw_max
+
+    def decode(self, raw: int) -> int:
+        """Signed value of a raw register value (see :data:`ENCODINGS`)."""
+        raw = int(raw)
+        if self.encoding == "sign_magnitude_bit10":
+            magnitude = raw & 0x3FF
+            return -magnitude if raw & 0x400 else magnitude
+        if self.encoding == "twos_complement":
+            return raw - (1 << (8 * self.size)) if raw >> (8 * self.size - 1) & 1 else raw
+        return raw
+
+    def encode(self, value: int) -> int:
+        """Raw register value of a signed value; DynamixelError if it cannot be represented."""
+        value = int(value)
+        lo, hi = self.value_bounds
+        if not lo <= value <= hi:
+            raise DynamixelError(f"{self.name}: {value} is outside {lo}..{hi} ({self.encoding})")
+        if self.encoding == "sign_magnitude_bit10":
+            return abs(value) | (0x400 if value < 0 else 0)
+        if self.encoding == "twos_complement":
+            return value % (1 << (8 * self.size))
+        return value
+
+    def encode_clamped(self, value: int) -> int:
+        """Like :meth:`encode`, the value clamped into what the encoding represents."""
+        lo, hi = self.value_bounds
+        return self.encode(min(max(int(value), lo), hi))
+
+    def well_formed(self, raw: int) -> bool:
+        """The raw value is one the encoding produces (no stray bits above bit 10)."""
+        if self.encoding == "sign_magnitude_bit10":
+            return 0 <= raw <= 0x7FF
+        return 0 <= raw <= self.raw_max
+
+    def range_value(self, raw: int) -> int:
+        """The integer that ``min``/``max`` are of: signed for two's complement, else raw."""
+        return self.decode(raw) if self.encoding == "twos_complement" else int(raw)
+
+    def in_range(self, raw: int) -> bool:
+        """A raw value within ``min``..``max`` (True where the item has no range)."""
+        if self.min is None or self.max is None:
+            return self.well_formed(raw)
+        return self.min <= self.range_value(raw) <= self.max
+
+    def raw_of(self, value: int) -> int:
+        """Raw bytes' value of an item value as :meth:`range_value` gives it."""
+        if self.encoding == "twos_complement":
+            return self.encode(value)
+        return int(value)
+
+    @property
+    def si_per_unit(self) -> float | None:
+        """SI value of one raw step (rad/s for rpm items, A for mA items, ...), if any."""
+        if self.unit_value is None or self.unit not in _UNIT_TO_SI:
+            return None
+        if self.unit == "rpm":  # the order of the operations of rad_s_per_speed_unit
+            return self.unit_value * 2.0 * math.pi / 60.0
+        return self.unit_value * _UNIT_TO_SI[self.unit]
 
 
 @dataclass(frozen=True)
@@ -99,23 +257,24 @@ class ServoModel:
         1.0 or 2.0: the protocol the model speaks.
     fields : tuple of Field
         The control table.
-    position_range_deg, position_max_ticks, centre_ticks
-        Position scale: ``position_max_ticks`` ticks span ``position_range_deg``.
-    rpm_per_speed_unit : float
-        Moving/Present Speed unit in joint mode (about 0.111 rpm).
+    position_range_deg, position_range_ticks
+        Position scale: ``position_range_ticks`` ticks span ``position_range_deg`` (300
+        degrees over 1023 ticks on the AX-12A, 360 over 4096 on the X series); None: the
+        range is ``position_max_ticks``.
+    position_min_ticks, position_max_ticks, centre_ticks
+        Position range in position control mode and the joint's zero.
     no_load_rpm : float
         Specification no-load speed (the fastest the emulator moves).
-    speed_direction_bit, load_direction_bit : int
-        Bit of Present Speed / Present Load that means "clockwise" (bit 10).
-    load_full_scale : int
-        Present Load magnitude that means 100 % of the maximum torque.
     hardware_error_bits : Mapping[int, str]
-        Bits of Hardware Error Status (Protocol 2.0 models); empty for Protocol 1.0 models,
-        which report the same conditions in the status packet's error byte.
+        Bit mask of Hardware Error Status -> condition (Protocol 2.0 models); empty for
+        Protocol 1.0 models, which report them in the status packet's error byte.
     baud_rates : Mapping[int, int]
         Baud Rate item value -> bits per second.
     nominal_voltage_x10, nominal_temperature_c, firmware_version
-        What an emulated servo of this model reports when nothing else is set.
+        Raw Present Voltage, Present Temperature and Firmware Version an emulated servo of
+        this model reports when nothing else is set.
+    source : str
+        The e-manual page the table was read from.
     """
 
     name: str
@@ -125,31 +284,38 @@ class ServoModel:
     position_range_deg: float = 300.0
     position_max_ticks: int = 1023
     centre_ticks: int = 512
-    rpm_per_speed_unit: float = 0.111
     no_load_rpm: float = 59.0
-    speed_direction_bit: int = 0x400
-    load_direction_bit: int = 0x400
-    load_full_scale: int = 1023
     hardware_error_bits: Mapping[int, str] = field(default_factory=dict)
     baud_rates: Mapping[int, int] = field(default_factory=dict)
     nominal_voltage_x10: int = 120
     nominal_temperature_c: int = 32
     firmware_version: int = 1
+    position_range_ticks: int | None = None
+    position_min_ticks: int = 0
+    source: str = ""
 
     def __post_init__(self) -> None:
         names = [f.name for f in self.fields]
         if len(set(names)) != len(names):
             raise DynamixelError(f"{self.name}: duplicate field names in the control table")
+        roles = [f.role for f in self.fields if f.role]
+        if len(set(roles)) != len(roles):
+            dup = sorted({r for r in roles if roles.count(r) > 1})
+            raise DynamixelError(f"{self.name}: roles given to more than one item: {dup}")
         spans = sorted((f.address, f.end, f.name) for f in self.fields)
         for (_, end, a), (start, _, b) in itertools.pairwise(spans):
             if start < end:
                 raise DynamixelError(f"{self.name}: fields {a} and {b} overlap")
-        missing = [
-            n for n in (*FEEDBACK_FIELDS, "goal_position", "torque_enable") if n not in names
-        ]
+        missing = [r for r in _REQUIRED_ROLES if r not in roles]
+        if not ({"present_load", "present_current"} & set(roles)):
+            missing.append("present_load or present_current")
         if missing:
             raise DynamixelError(f"{self.name}: control table lacks {', '.join(missing)}")
+        effort = self.effort_item
+        if not effort.full_scale:
+            raise DynamixelError(f"{self.name}: {effort.name} needs a full_scale")
 
+    # ------------------------------------------------------------------ look-ups
     def field(self, name: str) -> Field:
         """The field called ``name``; DynamixelError if this model has none."""
         for f in self.fields:
@@ -163,6 +329,41 @@ class ServoModel:
     def has(self, name: str) -> bool:
         return any(f.name == name for f in self.fields)
 
+    def item(self, role: str) -> Field:
+        """The item playing ``role`` (``"effort"``: present_current, else present_load)."""
+        if role == "effort":
+            return self.effort_item
+        for f in self.fields:
+            if f.role == role:
+                return f
+        raise DynamixelError(
+            f"{self.name} has no item for role {role!r}; roles: "
+            + ", ".join(f.role for f in self.fields if f.role)
+        )
+
+    def has_role(self, role: str) -> bool:
+        return role == "effort" or any(f.role == role for f in self.fields)
+
+    def lookup(self, key: str) -> Field:
+        """The item named ``key``, else the item playing role ``key``."""
+        for f in self.fields:
+            if f.name == key:
+                return f
+        for f in self.fields:
+            if f.role == key:
+                return f
+        return self.field(key)  # raises with the list of names
+
+    @property
+    def effort_item(self) -> Field:
+        """Present Current where the model measures it, else Present Load."""
+        for role in ("present_current", "present_load"):
+            for f in self.fields:
+                if f.role == role:
+                    return f
+        raise DynamixelError(f"{self.name} has neither present_current nor present_load")
+
+    # ------------------------------------------------------------------ derived facts
     @property
     def table_size(self) -> int:
         """Bytes needed to hold the whole control table."""
@@ -170,141 +371,155 @@ class ServoModel:
 
     @property
     def feedback_block(self) -> tuple[int, int]:
-        """``(start address, length)`` covering :data:`FEEDBACK_FIELDS`."""
-        fs = [self.field(n) for n in FEEDBACK_FIELDS]
+        """``(start address, length)`` covering :data:`FEEDBACK_ROLES`."""
+        fs = [self.item(r) for r in FEEDBACK_ROLES]
         start = min(f.address for f in fs)
         return start, max(f.end for f in fs) - start
 
     @property
     def rad_per_tick(self) -> float:
         """Joint angle of one position tick (300 degrees over 1023 ticks: 0.00512 rad)."""
-        return math.radians(self.position_range_deg) / self.position_max_ticks
+        ticks = self.position_range_ticks or self.position_max_ticks
+        return math.radians(self.position_range_deg) / ticks
+
+    @property
+    def rpm_per_speed_unit(self) -> float:
+        """rpm of one unit of the speed limit item (Moving Speed / Profile Velocity)."""
+        f = self.item("speed_limit") if self.has_role("speed_limit") else None
+        f = f or self.item("present_velocity")
+        return float(f.unit_value or 0.0)
 
     @property
     def rad_s_per_speed_unit(self) -> float:
         return self.rpm_per_speed_unit * 2.0 * math.pi / 60.0
 
-
-def _f(
-    name: str,
-    address: int,
-    size: int,
-    access: str,
-    area: str,
-    default: int | None,
-    lo: int | None = None,
-    hi: int | None = None,
-) -> Field:
-    return Field(name, address, size, access, area, default, lo, hi)
+    @property
+    def load_full_scale(self) -> int:
+        """Magnitude of the effort item that means 100 % of the maximum torque."""
+        return int(self.effort_item.full_scale or 0)
 
 
-# AX-12A, Protocol 1.0. e-manual "Control Table of EEPROM Area" / "RAM Area"; write ranges
-# from "Control Table Data Range and Length for Writing". Address 19-23 and 45 are reserved.
-AX_12A = ServoModel(
-    name="AX-12A",
-    model_number=12,
-    protocol=1.0,
-    fields=(
-        _f("model_number", 0, 2, "R", "EEPROM", 12),
-        _f("firmware_version", 2, 1, "R", "EEPROM", None),
-        _f("id", 3, 1, "RW", "EEPROM", 1, 0, 253),
-        _f("baud_rate", 4, 1, "RW", "EEPROM", 1, 0, 254),
-        _f("return_delay_time", 5, 1, "RW", "EEPROM", 250, 0, 254),
-        _f("cw_angle_limit", 6, 2, "RW", "EEPROM", 0, 0, 1023),
-        _f("ccw_angle_limit", 8, 2, "RW", "EEPROM", 1023, 0, 1023),
-        _f("temperature_limit", 11, 1, "RW", "EEPROM", 70, 0, 150),
-        _f("min_voltage_limit", 12, 1, "RW", "EEPROM", 60, 50, 250),
-        _f("max_voltage_limit", 13, 1, "RW", "EEPROM", 140, 50, 250),
-        _f("max_torque", 14, 2, "RW", "EEPROM", 1023, 0, 1023),
-        _f("status_return_level", 16, 1, "RW", "EEPROM", 2, 0, 2),
-        _f("alarm_led", 17, 1, "RW", "EEPROM", 36, 0, 127),
-        _f("shutdown", 18, 1, "RW", "EEPROM", 36, 0, 127),
-        _f("torque_enable", 24, 1, "RW", "RAM", 0, 0, 1),
-        _f("led", 25, 1, "RW", "RAM", 0, 0, 1),
-        _f("cw_compliance_margin", 26, 1, "RW", "RAM", 1, 0, 254),
-        _f("ccw_compliance_margin", 27, 1, "RW", "RAM", 1, 0, 254),
-        _f("cw_compliance_slope", 28, 1, "RW", "RAM", 32, 1, 254),
-        _f("ccw_compliance_slope", 29, 1, "RW", "RAM", 32, 1, 254),
-        _f("goal_position", 30, 2, "RW", "RAM", None, 0, 1023),
-        _f("moving_speed", 32, 2, "RW", "RAM", None, 0, 1023),
-        _f("torque_limit", 34, 2, "RW", "RAM", None, 0, 1023),  # initial: Max Torque (14)
-        _f("present_position", 36, 2, "R", "RAM", None),
-        _f("present_speed", 38, 2, "R", "RAM", None),
-        _f("present_load", 40, 2, "R", "RAM", None),
-        _f("present_voltage", 42, 1, "R", "RAM", None),
-        _f("present_temperature", 43, 1, "R", "RAM", None),
-        _f("registered", 44, 1, "R", "RAM", 0),
-        _f("moving", 46, 1, "R", "RAM", 0),
-        _f("lock", 47, 1, "RW", "RAM", 0, 0, 1),
-        _f("punch", 48, 2, "RW", "RAM", 32, 0, 1023),
-    ),
-    no_load_rpm=59.0,  # at 12 V (e-manual specifications)
-    # Baud Rate (4): bps = 2,000,000 / (value + 1); the e-manual's table of common values.
-    baud_rates={
-        1: 1_000_000,
-        3: 500_000,
-        4: 400_000,
-        7: 250_000,
-        9: 200_000,
-        16: 117_647,
-        34: 57_143,
-        103: 19_231,
-        207: 9_615,
-    },
-    nominal_voltage_x10=111,  # recommended 11.1 V
-    nominal_temperature_c=32,
-    firmware_version=24,
-)
+# ---------------------------------------------------------------------- the data files
+_ITEM_KEYS = {
+    "name",
+    "address",
+    "size",
+    "access",
+    "area",
+    "default",
+    "min",
+    "max",
+    "role",
+    "encoding",
+    "unit",
+    "unit_value",
+    "full_scale",
+    "initial_from",
+}
+_MODEL_KEYS = {
+    "name",
+    "model_number",
+    "protocol",
+    "source",
+    "extends",
+    "position",
+    "no_load_rpm",
+    "hardware_error_bits",
+    "baud_rates",
+    "emulator",
+    "items",
+    "notes",
+}
 
-# XL-320, Protocol 2.0. e-manual "Control Table of EEPROM Area" / "RAM Area" (with Min/Max).
-# Hardware Error Status (50) uses the bits of Shutdown (18): bit 0 overload, bit 1
-# overheating, bit 2 input voltage.
-XL_320 = ServoModel(
-    name="XL-320",
-    model_number=350,
-    protocol=2.0,
-    fields=(
-        _f("model_number", 0, 2, "R", "EEPROM", 350),
-        _f("firmware_version", 2, 1, "R", "EEPROM", None),
-        _f("id", 3, 1, "RW", "EEPROM", 1, 0, 252),
-        _f("baud_rate", 4, 1, "RW", "EEPROM", 3, 0, 3),
-        _f("return_delay_time", 5, 1, "RW", "EEPROM", 250, 0, 254),
-        _f("cw_angle_limit", 6, 2, "RW", "EEPROM", 0, 0, 1023),
-        _f("ccw_angle_limit", 8, 2, "RW", "EEPROM", 1023, 0, 1023),
-        _f("control_mode", 11, 1, "RW", "EEPROM", 2, 1, 2),
-        _f("temperature_limit", 12, 1, "RW", "EEPROM", 65, 0, 150),
-        _f("min_voltage_limit", 13, 1, "RW", "EEPROM", 60, 50, 250),
-        _f("max_voltage_limit", 14, 1, "RW", "EEPROM", 90, 50, 250),
-        _f("max_torque", 15, 2, "RW", "EEPROM", 1023, 0, 1023),
-        _f("status_return_level", 17, 1, "RW", "EEPROM", 2, 0, 2),
-        _f("shutdown", 18, 1, "RW", "EEPROM", 3, 0, 7),
-        _f("torque_enable", 24, 1, "RW", "RAM", 0, 0, 1),
-        _f("led", 25, 1, "RW", "RAM", 0, 0, 7),
-        _f("d_gain", 27, 1, "RW", "RAM", 0, 0, 254),
-        _f("i_gain", 28, 1, "RW", "RAM", 0, 0, 254),
-        _f("p_gain", 29, 1, "RW", "RAM", 32, 0, 254),
-        _f("goal_position", 30, 2, "RW", "RAM", None, 0, 1023),
-        _f("moving_speed", 32, 2, "RW", "RAM", None, 0, 2047),
-        _f("torque_limit", 35, 2, "RW", "RAM", None, 0, 1023),  # initial: Max Torque (15)
-        _f("present_position", 37, 2, "R", "RAM", None),
-        _f("present_speed", 39, 2, "R", "RAM", None),
-        _f("present_load", 41, 2, "R", "RAM", None),
-        _f("present_voltage", 45, 1, "R", "RAM", None),
-        _f("present_temperature", 46, 1, "R", "RAM", None),
-        _f("registered", 47, 1, "R", "RAM", 0),
-        _f("moving", 49, 1, "R", "RAM", 0),
-        _f("hardware_error_status", 50, 1, "R", "RAM", 0),
-        _f("punch", 51, 2, "RW", "RAM", 32, 0, 1023),
-    ),
-    no_load_rpm=114.0,  # at 7.4 V (e-manual specifications)
-    hardware_error_bits={0x01: "overload", 0x02: "overheating", 0x04: "input_voltage"},
-    baud_rates={0: 9600, 1: 57_600, 2: 115_200, 3: 1_000_000},
-    nominal_voltage_x10=74,  # recommended 7.4 V
-    nominal_temperature_c=32,
-    firmware_version=29,
-)
 
-MODELS: dict[str, ServoModel] = {m.name: m for m in (AX_12A, XL_320)}
+def _models_dir() -> Any:
+    return resources.files("dynamixel_driver") / "models"
+
+
+def _item(spec: Mapping[str, Any], where: str) -> Field:
+    unknown = set(spec) - _ITEM_KEYS
+    if unknown:
+        raise DynamixelError(f"{where}: unknown item keys {sorted(unknown)}")
+    try:
+        return Field(**spec)
+    except TypeError as exc:
+        raise DynamixelError(f"{where}: {exc}") from None
+
+
+def _table(doc: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
+    """The item dicts of a model: its shared table, if any, with its own items over it."""
+    own = doc.get("items") or []
+    base = doc.get("extends")
+    if base is None:
+        if not isinstance(own, list):
+            raise DynamixelError(f"{where}: items must be a list")
+        return [dict(i) for i in own]
+    text = (_models_dir() / "tables" / f"{base}.yaml").read_text(encoding="utf-8")
+    items = [dict(i) for i in yaml.safe_load(text)["items"]]
+    if not isinstance(own, Mapping):
+        raise DynamixelError(f"{where}: with extends, items maps names to changes (null removes)")
+    by_name = {i["name"]: i for i in items}
+    for name, change in own.items():
+        if change is None:
+            by_name.pop(name, None)
+        elif name in by_name:
+            by_name[name].update(change)
+        else:
+            by_name[name] = {"name": name, **change}
+    return sorted(by_name.values(), key=lambda i: i["address"])
+
+
+def load_model_file(text: str, where: str = "<model>") -> ServoModel:
+    """A :class:`ServoModel` from the YAML of a model file (see the README)."""
+    doc = yaml.safe_load(text)
+    if not isinstance(doc, Mapping):
+        raise DynamixelError(f"{where}: a model file is a mapping")
+    unknown = set(doc) - _MODEL_KEYS
+    if unknown:
+        raise DynamixelError(f"{where}: unknown keys {sorted(unknown)}")
+    pos = doc.get("position") or {}
+    emu = doc.get("emulator") or {}
+    fields = tuple(_item(i, f"{where} item {i.get('name')}") for i in _table(doc, where))
+    try:
+        return ServoModel(
+            name=str(doc["name"]),
+            model_number=int(doc["model_number"]),
+            protocol=float(doc["protocol"]),
+            fields=fields,
+            position_range_deg=float(pos.get("range_deg", 300.0)),
+            position_range_ticks=pos.get("range_ticks"),
+            position_min_ticks=int(pos.get("min_ticks", 0)),
+            position_max_ticks=int(pos.get("max_ticks", 1023)),
+            centre_ticks=int(pos.get("centre_ticks", 512)),
+            no_load_rpm=float(doc["no_load_rpm"]),
+            hardware_error_bits={
+                1 << int(bit): str(n) for bit, n in (doc.get("hardware_error_bits") or {}).items()
+            },
+            baud_rates={int(k): int(v) for k, v in (doc.get("baud_rates") or {}).items()},
+            nominal_voltage_x10=int(emu.get("present_voltage", 120)),
+            nominal_temperature_c=int(emu.get("present_temperature", 32)),
+            firmware_version=int(emu.get("firmware_version", 1)),
+            source=str(doc.get("source", "")),
+        )
+    except KeyError as exc:
+        raise DynamixelError(f"{where}: missing key {exc}") from None
+
+
+def _load_all() -> dict[str, ServoModel]:
+    out: dict[str, ServoModel] = {}
+    for path in sorted(_models_dir().iterdir(), key=lambda p: p.name):
+        if not path.name.endswith(".yaml"):
+            continue
+        m = load_model_file(path.read_text(encoding="utf-8"), path.name)
+        if m.name in out:
+            raise DynamixelError(f"{path.name}: model {m.name} defined twice")
+        out[m.name] = m
+    return out
+
+
+MODELS: dict[str, ServoModel] = _load_all()
+AX_12A = MODELS["AX-12A"]
+XL_320 = MODELS["XL-320"]
 
 
 def model_by_name(name: str) -> ServoModel:
@@ -314,7 +529,7 @@ def model_by_name(name: str) -> ServoModel:
     except KeyError:
         raise DynamixelError(
             f"unknown servo model {name!r}; known: {', '.join(MODELS)}. Add its control "
-            "table to dynamixel_driver.control_table.MODELS"
+            "table as a file in dynamixel_driver/models/ (README: Adding a servo model)"
         ) from None
 
 

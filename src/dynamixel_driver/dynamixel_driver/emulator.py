@@ -182,27 +182,27 @@ class EmulatedServo:
     # -------------------------------------------------------------- raw table access
     def _power_on(self, dxl_id: int, ram_only: bool = False) -> None:
         m = self.model
-        for f in m.fields:
+        for f in sorted(m.fields, key=lambda f: f.initial_from is not None):  # sources first
             if ram_only and f.area != "RAM":
                 continue
             value = f.default
-            if f.name == "id":
+            if f.role == "id":
                 value = dxl_id
-            elif f.name == "firmware_version":
+            elif f.role == "firmware_version":
                 value = m.firmware_version
-            elif f.name in ("goal_position", "present_position"):
-                value = round(self._position)
-            elif f.name == "torque_limit":
-                value = self._get("max_torque")
-            elif f.name in ("present_voltage", "present_temperature") and ram_only:
+            elif f.role in ("goal_position", "present_position"):
+                value = f.encode(round(self._position))
+            elif f.initial_from is not None:
+                value = self._get(f.initial_from)
+            elif f.role in ("present_voltage", "present_temperature") and ram_only:
                 value = self._get(f.name)  # measured, not stored: a reset leaves it as it is
-            elif f.name == "present_voltage":
+            elif f.role == "present_voltage":
                 value = m.nominal_voltage_x10
-            elif f.name == "present_temperature":
+            elif f.role == "present_temperature":
                 value = m.nominal_temperature_c
             if value is None:
                 value = 0
-            self._put(f, value)
+            self._put(f, f.raw_of(value))
         self._registered = None
 
     def _put(self, f: Field, value: int) -> None:
@@ -212,20 +212,32 @@ class EmulatedServo:
         f = self.model.field(name)
         return int.from_bytes(self.table[f.address : f.end], "little")
 
+    def _role(self, role: str) -> int:
+        """Value (decoded by its encoding) of the item playing ``role``."""
+        f = self.model.item(role)
+        return f.decode(int.from_bytes(self.table[f.address : f.end], "little"))
+
+    def _put_role(self, role: str, value: int) -> None:
+        """Store a signed value in the item playing ``role`` (encoded, clamped)."""
+        f = self.model.item(role)
+        self._put(f, f.encode_clamped(value))
+
     def get(self, name: str) -> int:
-        """Raw value of control-table item ``name``."""
+        """Raw value of control-table item ``name`` (or of the item playing role ``name``)."""
         with self._lock:
-            return self._get(name)
+            f = self.model.lookup(name)
+            return int.from_bytes(self.table[f.address : f.end], "little")
 
     def set(self, name: str, value: int) -> None:
-        """Set item ``name`` to a raw value, bypassing access rights (the world's side)."""
+        """Set item ``name`` (or the item playing role ``name``) to a raw value, bypassing
+        access rights (the world's side)."""
         with self._lock:
-            f = self.model.field(name)
+            f = self.model.lookup(name)
             if not 0 <= int(value) < 256**f.size:
                 raise DynamixelError(f"{name} takes {f.size} byte(s); {value} does not fit")
             self._put(f, int(value))
-            if name == "present_position":
-                self._position = float(value)
+            if f.role == "present_position":
+                self._position = float(f.decode(int(value)))
                 self._widen_envelope()
 
     def read_bytes(self, address: int, length: int) -> bytes:
@@ -239,19 +251,25 @@ class EmulatedServo:
 
     @property
     def goal_position_ticks(self) -> int:
-        return self.get("goal_position")
+        """Goal Position (ticks, decoded: signed on the X series)."""
+        with self._lock:
+            return self._role("goal_position")
 
     @goal_position_ticks.setter
     def goal_position_ticks(self, ticks: int) -> None:
-        self.set("goal_position", ticks)
+        f = self.model.item("goal_position")
+        self.set(f.name, f.encode(int(ticks)))
 
     @property
     def present_position_ticks(self) -> int:
-        return self.get("present_position")
+        """Present Position (ticks, decoded: signed on the X series)."""
+        with self._lock:
+            return self._role("present_position")
 
     @present_position_ticks.setter
     def present_position_ticks(self, ticks: int) -> None:
-        self.set("present_position", ticks)
+        f = self.model.item("present_position")
+        self.set(f.name, f.encode(int(ticks)))
 
     @property
     def torque_enabled(self) -> bool:
@@ -293,7 +311,11 @@ class EmulatedServo:
 
     @property
     def torque_limit(self) -> int:
-        return self.get("torque_limit")
+        """Torque Limit (raw); the effort item's full scale on models without the item (the
+        X series: the alarm shutdown clears Torque Enable instead)."""
+        if self.model.has_role("torque_limit"):
+            return self.get("torque_limit")
+        return int(self.model.effort_item.full_scale or 0)
 
     @property
     def joint_goal_rad(self) -> float:
@@ -329,21 +351,20 @@ class EmulatedServo:
         with self._lock:
             self._alarms.add(alarm)
             if alarm == "overheating":
-                self._put(
-                    self.model.field("present_temperature"), self._get("temperature_limit") + 1
-                )
+                self._put_role("present_temperature", self._role("temperature_limit") + 1)
             elif alarm == "input_voltage":
-                self._put(
-                    self.model.field("present_voltage"), max(self._get("min_voltage_limit") - 1, 0)
-                )
+                self._put_role("present_voltage", max(self._role("min_voltage_limit") - 1, 0))
             elif alarm == "overload":
-                self._put(self.model.field("present_load"), self.model.load_full_scale)
+                self._put_role("effort", self.model.load_full_scale)
             bit = self._alarm_bit(alarm)
-            if self.model.has("hardware_error_status"):
-                f = self.model.field("hardware_error_status")
-                self._put(f, self._get(f.name) | bit)
-            if self._get("shutdown") & bit:
-                self._put(self.model.field("torque_limit"), 0)
+            if self.model.has_role("hardware_error"):
+                self._put_role("hardware_error", self._role("hardware_error") | bit)
+            if self._role("shutdown") & bit:
+                # AX-12A / XL-320: Torque Limit becomes 0; X series ("Shutdown(63)"): Torque
+                # Enable is cleared
+                self._put_role(
+                    "torque_limit" if self.model.has_role("torque_limit") else "torque_enable", 0
+                )
 
     def clear_faults(self) -> None:
         """End every alarm condition and the communication faults.
@@ -358,9 +379,9 @@ class EmulatedServo:
             self.short_replies = None
             self.error_status = 0
             self.out_of_range_position = None
-            self._put(self.model.field("present_temperature"), self.model.nominal_temperature_c)
-            self._put(self.model.field("present_voltage"), self.model.nominal_voltage_x10)
-            self._put(self.model.field("present_load"), 0)
+            self._put_role("present_temperature", self.model.nominal_temperature_c)
+            self._put_role("present_voltage", self.model.nominal_voltage_x10)
+            self._put_role("effort", 0)
 
     @property
     def alarms(self) -> frozenset[str]:
@@ -374,24 +395,33 @@ class EmulatedServo:
 
     # -------------------------------------------------------------- motion model
     def step(self, dt: float) -> None:
-        """Move the present position toward the goal for ``dt`` seconds (motion model on)."""
+        """Move the present position toward the goal for ``dt`` seconds (motion model on).
+
+        At the speed limit item's speed (Moving Speed, Profile Velocity; its magnitude in its
+        unit), capped at the no-load speed; 0 means the no-load speed. Present velocity is
+        written in its own item's encoding and unit.
+        """
         with self._lock:
             if not self.motion_model:
                 return
             m = self.model
-            goal = self._get("goal_position")
-            active = self._get("torque_enable") and self._get("torque_limit") > 0
+            goal = self._role("goal_position")
+            active = self._role("torque_enable") and (
+                not m.has_role("torque_limit") or self._role("torque_limit") > 0
+            )
             error = goal - self._position
             if not active or abs(error) < 0.5:
-                self._put(m.field("present_speed"), 0)
-                self._put(m.field("moving"), 0)
+                self._put_role("present_velocity", 0)
+                self._put_role("moving", 0)
                 if active:
                     self._position = float(goal)
-                    self._put(m.field("present_position"), goal)
+                    self._put_role("present_position", goal)
                     self._widen_envelope()
                 return
-            units = self._get("moving_speed") & 0x3FF
-            rpm = m.no_load_rpm if units == 0 else min(units * m.rpm_per_speed_unit, m.no_load_rpm)
+            limit = m.item("speed_limit") if m.has_role("speed_limit") else None
+            units = abs(self._role("speed_limit")) if limit is not None else 0
+            unit_rpm = limit.unit_value if limit is not None and limit.unit_value else 0.0
+            rpm = m.no_load_rpm if units == 0 else min(units * unit_rpm, m.no_load_rpm)
             ticks_per_s = rpm * 2.0 * 3.141592653589793 / 60.0 / m.rad_per_tick
             move = max(min(error, ticks_per_s * dt), -ticks_per_s * dt)
             self._position += move
@@ -399,16 +429,15 @@ class EmulatedServo:
             if abs(goal - self._position) < 0.5:  # arrived: at the goal and still, in one step
                 self._position = float(goal)
                 self._widen_envelope()
-                self._put(m.field("present_position"), goal)
-                self._put(m.field("present_speed"), 0)
-                self._put(m.field("moving"), 0)
+                self._put_role("present_position", goal)
+                self._put_role("present_velocity", 0)
+                self._put_role("moving", 0)
                 return
-            self._put(m.field("present_position"), round(self._position))
-            speed_units = min(round(rpm / m.rpm_per_speed_unit), 1023)
-            self._put(
-                m.field("present_speed"), speed_units | (m.speed_direction_bit if move < 0 else 0)
-            )
-            self._put(m.field("moving"), 1)
+            self._put_role("present_position", round(self._position))
+            velocity_unit = m.item("present_velocity").unit_value or 1.0
+            speed_units = round(rpm / velocity_unit)
+            self._put_role("present_velocity", -speed_units if move < 0 else speed_units)
+            self._put_role("moving", 1)
 
     # -------------------------------------------------------------- the host's side
     def _status_error(self) -> int:
@@ -418,7 +447,7 @@ class EmulatedServo:
             for a in self._alarms:
                 err |= _P1_ALARM_BITS[a]
             return err
-        if self.model.has("hardware_error_status") and self._get("hardware_error_status"):
+        if self.model.has_role("hardware_error") and self._role("hardware_error"):
             return P.P2_ALERT
         return 0
 
@@ -439,26 +468,27 @@ class EmulatedServo:
                 if not p1 and (f.address < address or f.end > end):
                     return _P2_ERR_LENGTH
                 if f.area == "EEPROM":
-                    if p1 and self.model.has("lock") and self._get("lock"):
+                    if p1 and self.model.has_role("lock") and self._role("lock"):
                         return _P1_ERR_RANGE
-                    if not p1 and self._get("torque_enable"):
+                    if not p1 and self._role("torque_enable"):
                         return _P2_ERR_ACCESS
                 value = int.from_bytes(new[f.address : f.end], "little")
-                if f.min is not None and f.max is not None and not f.min <= value <= f.max:
+                if not f.in_range(value):
                     return _P1_ERR_RANGE if p1 else _P2_ERR_RANGE
-                if f.name == "goal_position":
-                    lo, hi = self._get("cw_angle_limit"), self._get("ccw_angle_limit")
-                    if (lo or hi) and not lo <= value <= hi:
+                if f.role == "goal_position" and self.model.has_role("min_position_limit"):
+                    lo, hi = self._role("min_position_limit"), self._role("max_position_limit")
+                    # AX-12A / XL-320: both limits 0 is wheel mode, no limit
+                    if (lo or hi) and not lo <= f.decode(value) <= hi:
                         return _P1_ERR_ANGLE if p1 else _P2_ERR_LIMIT
             self.table[:] = new
             return 0
 
     def _reply_p1(self, error: int, params: bytes = b"") -> bytes:
-        return self._corrupt(P.encode_p1(self._get("id"), error | self._status_error(), params))
+        return self._corrupt(P.encode_p1(self._role("id"), error | self._status_error(), params))
 
     def _reply_p2(self, error: int, params: bytes = b"") -> bytes:
         return self._corrupt(
-            P.encode_p2_status(self._get("id"), error | self._status_error(), params)
+            P.encode_p2_status(self._role("id"), error | self._status_error(), params)
         )
 
     def _corrupt(self, packet: bytes) -> bytes:
@@ -472,7 +502,7 @@ class EmulatedServo:
         if self.out_of_range_position is None and self.short_replies is None:
             return bytes(self.table[address : address + length])
         data = bytearray(self.table[address : address + length])
-        f = self.model.field("present_position")
+        f = self.model.item("present_position")
         if (
             self.out_of_range_position is not None
             and address <= f.address < f.end <= address + length
@@ -493,7 +523,7 @@ class EmulatedServo:
             return self._handle_p2(pkt, broadcast)
 
     def _level(self) -> int:
-        return self._get("status_return_level")
+        return self._role("status_return_level")
 
     def _handle_p1(self, pkt: P.Packet, broadcast: bool) -> bytes | None:
         inst, prm = pkt.instruction, pkt.params
@@ -514,7 +544,7 @@ class EmulatedServo:
                 err = self.host_write(prm[0], prm[1:])
             else:
                 self._registered, err = (prm[0], bytes(prm[1:])), 0
-                self._put(self.model.field("registered"), 1)
+                self._put_role("registered", 1)
             return None if broadcast or level < 2 else self._reply_p1(err)
         if inst == P.INST_ACTION:
             err = self._action()
@@ -530,7 +560,7 @@ class EmulatedServo:
             return 1
         address, data = self._registered
         self._registered = None
-        self._put(self.model.field("registered"), 0)
+        self._put_role("registered", 0)
         return self.host_write(address, data)
 
     def _handle_p2(self, pkt: P.Packet, broadcast: bool) -> bytes | None:
@@ -539,8 +569,8 @@ class EmulatedServo:
         if not pkt.valid:
             return None if broadcast else self._reply_p2(_P2_ERR_CRC)
         if inst == P.INST_PING:
-            m = self._get("model_number")
-            return self._reply_p2(0, bytes([m & 0xFF, m >> 8, self._get("firmware_version")]))
+            m = self._role("model_number")
+            return self._reply_p2(0, bytes([m & 0xFF, m >> 8, self._role("firmware_version")]))
         if inst == P.INST_READ and len(prm) == 4:
             address, length = prm[0] | prm[1] << 8, prm[2] | prm[3] << 8
             data = self._table_read(address, length)
@@ -555,7 +585,7 @@ class EmulatedServo:
                 err = self.host_write(address, prm[2:])
             else:
                 self._registered, err = (address, bytes(prm[2:])), 0
-                self._put(self.model.field("registered"), 1)
+                self._put_role("registered", 1)
             return None if broadcast or level < 2 else self._reply_p2(err)
         if inst == P.INST_ACTION:
             err = self._action()
@@ -566,14 +596,14 @@ class EmulatedServo:
             return reply
         if inst == P.INST_FACTORY_RESET:  # option 0x01/0x02 keep the ID
             reply = None if broadcast or level < 2 else self._reply_p2(0)
-            self._power_on(self._get("id") if prm[:1] in (b"\x01", b"\x02") else 1)
+            self._power_on(self._role("id") if prm[:1] in (b"\x01", b"\x02") else 1)
             return reply
         return None if broadcast else self._reply_p2(_P2_ERR_INSTRUCTION)
 
     def reboot(self) -> None:
         """What REBOOT does: RAM back to its power-on values; alarms still active stay."""
         with self._lock:
-            self._power_on(self._get("id"), ram_only=True)
+            self._power_on(self._role("id"), ram_only=True)
             for alarm in list(self._alarms):
                 self._alarms.discard(alarm)
                 self.inject(alarm)
@@ -592,7 +622,7 @@ class EmulatedServo:
         """Servo power gone: silent, limp (torque off) until :meth:`power_back`."""
         with self._lock:
             self.powered = False
-            self._put(self.model.field("torque_enable"), 0)
+            self._put_role("torque_enable", 0)
 
     def power_back(self) -> None:
         """Servo power back: RAM at its power-on values (torque off, goal = present)."""
@@ -649,6 +679,11 @@ class ServoBusEmulator:
         A symlink kept pointing at the current pty (like a udev name, e.g. ``/dev/ttyDXL``);
         :attr:`port_name` is then the link, which survives :meth:`disconnect` /
         :meth:`reconnect`.
+    latency_ms : float
+        The USB adapter's latency timer (ms, 0..255): each reply is held this long after it
+        is complete on the line before it is written to the pty, as an FTDI adapter holds a
+        short packet until its timer expires (16 ms by default on Linux, 1 ms with the
+        package's udev rule). The line itself is not held: the next instruction may go out.
 
     Examples
     --------
@@ -669,8 +704,12 @@ class ServoBusEmulator:
         return_delay_time: int | None = None,
         motion_model: bool = True,
         link: str | os.PathLike[str] | None = None,
+        latency_ms: float = 0.0,
     ) -> None:
         specs = _normalise_specs(servos, port)
+        if not 0.0 <= float(latency_ms) <= 255.0:
+            raise DynamixelError(f"latency_ms {latency_ms} is outside 0..255 (the FTDI timer)")
+        self.latency_ms = float(latency_ms)
         if baud_rate is None and hasattr(servos, "ports"):
             baud_rate = servos.ports[port or next(iter(servos.ports))].baud_rate
         self.baud_rate = int(baud_rate or 1_000_000)
@@ -944,8 +983,9 @@ class ServoBusEmulator:
             bus_free=self._bus_free,
             baud_rate=self.baud_rate if self.baud_timing else None,
         )
+        held = self.latency_ms / 1000.0
         for t, (_, r) in zip(times, replies, strict=True):
-            self._outbox.append((t, r))
+            self._outbox.append((t + held, r))
 
     @staticmethod
     def _find(servos: Iterable[EmulatedServo], dxl_id: int) -> EmulatedServo | None:
@@ -1005,6 +1045,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--baud-rate", type=int, default=None)
     parser.add_argument("--return-delay", type=int, default=None, help="2 us units, all servos")
     parser.add_argument("--no-motion", action="store_true", help="no motion model")
+    parser.add_argument(
+        "--latency-ms", type=float, default=0.0, help="USB adapter latency timer to emulate (ms)"
+    )
     args = parser.parse_args(argv)
 
     from articulated_description import load_servo_map
@@ -1017,6 +1060,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return_delay_time=args.return_delay,
         motion_model=not args.no_motion,
         link=args.link,
+        latency_ms=args.latency_ms,
     )
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -5,12 +5,15 @@ Joint angle ``q`` and servo position ``ticks`` are related through the servo map
 
     ticks = centre + direction * q / rad_per_tick + offset_ticks
 
-with the model's centre (512) and tick size (300 degrees over 1023 ticks, about
-0.00512 rad). Speeds are in units of about 0.111 rpm with bit 10 meaning clockwise; loads
-are 0..1023 of the maximum torque with bit 10 meaning clockwise; voltages are volts x 10
-(ROBOTIS e-manual, AX-12A and XL-320 "Present Speed", "Present Load", "Present Voltage").
-ROBOTIS positions grow counter-clockwise, so a counter-clockwise speed or load is positive
-before the joint's direction is applied.
+with the model's centre and tick size (AX-12A / XL-320: 512 and 300 degrees over 1023
+ticks, about 0.00512 rad; X series: 2048 and 360 degrees over 4096 ticks). Every other
+conversion goes by ROLE and ENCODING (:mod:`dynamixel_driver.control_table`): velocity is
+the ``present_velocity`` item decoded (sign-magnitude at bit 10 of 0.111 rpm units on the
+AX-12A, two's complement of 0.229 rpm units on the X series) times its unit; effort is the
+``present_load`` / ``present_current`` item decoded over its full scale; voltage is 0.1 V a
+unit (ROBOTIS e-manual, "Present Speed" / "Present Velocity", "Present Load" / "Present
+Current", "Present Voltage"). ROBOTIS positions grow counter-clockwise, so a
+counter-clockwise speed or load is positive before the joint's direction is applied.
 
 The simulator uses these to bind emulated servos to simulated joints.
 """
@@ -33,6 +36,7 @@ __all__ = [
     "moving_speed_from_rad_s",
     "ticks_from_rad",
     "ticks_from_rad_clamped",
+    "volts",
     "volts_from_raw",
 ]
 
@@ -55,9 +59,10 @@ def ticks_from_rad(angle: float, entry: ServoLike) -> int:
     if not math.isfinite(angle):
         raise DynamixelError(f"joint angle {angle} is not finite")
     ticks = round(m.centre_ticks + entry.direction * angle / m.rad_per_tick + entry.offset_ticks)
-    if not 0 <= ticks <= m.position_max_ticks:
+    if not m.position_min_ticks <= ticks <= m.position_max_ticks:
         raise DynamixelError(
-            f"{angle:.4f} rad is {ticks} ticks, outside the {m.name}'s 0..{m.position_max_ticks}"
+            f"{angle:.4f} rad is {ticks} ticks, outside the {m.name}'s "
+            f"{m.position_min_ticks}..{m.position_max_ticks}"
         )
     return ticks
 
@@ -66,7 +71,7 @@ def ticks_from_rad_clamped(angle: float, entry: ServoLike) -> int:
     """Like :func:`ticks_from_rad`, clamped into the servo's tick range."""
     m = _model(entry)
     ticks = round(m.centre_ticks + entry.direction * angle / m.rad_per_tick + entry.offset_ticks)
-    return min(max(ticks, 0), m.position_max_ticks)
+    return min(max(ticks, m.position_min_ticks), m.position_max_ticks)
 
 
 def rad_from_ticks(ticks: int, entry: ServoLike) -> float:
@@ -75,47 +80,52 @@ def rad_from_ticks(ticks: int, entry: ServoLike) -> float:
     return entry.direction * (ticks - m.centre_ticks - entry.offset_ticks) * m.rad_per_tick
 
 
-def _signed(raw: int, direction_bit: int) -> int:
-    magnitude = raw & (direction_bit - 1)
-    return -magnitude if raw & direction_bit else magnitude
-
-
 def rad_s_from_speed(raw: int, entry: ServoLike) -> float:
-    """Joint velocity (rad/s) from Present Speed (0..2047, bit 10 = clockwise)."""
-    m = _model(entry)
-    return entry.direction * _signed(raw, m.speed_direction_bit) * m.rad_s_per_speed_unit
+    """Joint velocity (rad/s) from the raw Present Speed / Present Velocity (by its encoding)."""
+    f = _model(entry).item("present_velocity")
+    return entry.direction * f.decode(raw) * (f.si_per_unit or 0.0)
 
 
 def speed_from_rad_s(velocity: float, entry: ServoLike) -> int:
-    """Present Speed raw value (0..2047) of joint velocity ``velocity`` (rad/s)."""
-    m = _model(entry)
-    units = round(entry.direction * velocity / m.rad_s_per_speed_unit)
-    magnitude = min(abs(units), m.speed_direction_bit - 1)
-    return magnitude | (m.speed_direction_bit if units < 0 else 0)
+    """Raw Present Speed / Present Velocity of joint velocity ``velocity`` (rad/s), clamped
+    into what the item's encoding represents (1023 units for sign-magnitude at bit 10)."""
+    f = _model(entry).item("present_velocity")
+    return f.encode_clamped(round(entry.direction * velocity / (f.si_per_unit or 1.0)))
 
 
 def moving_speed_from_rad_s(speed: float, model: ServoModel) -> int:
-    """Moving Speed (joint mode, 1..1023) for a speed limit of ``speed`` rad/s (>0).
+    """Speed limit item (Moving Speed, Profile Velocity) for a limit of ``speed`` rad/s (>0).
 
-    0 means "as fast as the motor goes, no speed control" on both models; use it for no limit.
+    1 .. the item's largest joint-mode value (1023 for Moving Speed, whose bit 10 is the
+    wheel-mode direction). 0 means "as fast as the motor goes" on every model (Moving Speed:
+    no speed control; Profile Velocity: an infinite profile); use it for no limit.
     """
     if not speed > 0:
         raise DynamixelError(f"speed limit must be positive, not {speed}")
-    return min(max(round(speed / model.rad_s_per_speed_unit), 1), 1023)
+    f = model.item("speed_limit")
+    top = f.value_bounds[1] if f.max is None else min(f.max, f.value_bounds[1])
+    return min(max(round(speed / (f.si_per_unit or 1.0)), 1), top)
 
 
 def effort_from_load(raw: int, entry: ServoLike) -> float:
-    """Signed load fraction of the maximum torque (-1..1, joint direction) from Present Load."""
-    m = _model(entry)
-    return entry.direction * _signed(raw, m.load_direction_bit) / m.load_full_scale
+    """Signed load fraction of the maximum torque (-1..1, joint direction) from the raw
+    Present Load / Present Current (its full scale: 1023 on the AX-12A, the Current Limit on
+    an XM430)."""
+    f = _model(entry).effort_item
+    return entry.direction * f.decode(raw) / float(f.full_scale or 1)
 
 
 def load_from_effort(fraction: float, entry: ServoLike) -> int:
-    """Present Load raw value of a signed load fraction (the emulator's inverse)."""
-    m = _model(entry)
-    units = round(entry.direction * fraction * m.load_full_scale)
-    magnitude = min(abs(units), m.load_full_scale)
-    return magnitude | (m.load_direction_bit if units < 0 else 0)
+    """Raw Present Load / Present Current of a signed load fraction (the emulator's inverse)."""
+    f = _model(entry).effort_item
+    full = int(f.full_scale or 1)
+    units = round(entry.direction * fraction * full)
+    return f.encode_clamped(min(max(units, -full), full))
+
+
+def volts(raw: int, model: ServoModel) -> float:
+    """Present Voltage / Present Input Voltage in volts (0.1 V a unit on every listed model)."""
+    return raw * (model.item("present_voltage").si_per_unit or 0.1)
 
 
 def volts_from_raw(raw: int) -> float:
