@@ -63,17 +63,17 @@ from dynamixel_driver.control_table import (
     model_by_number,
 )
 from dynamixel_driver.errors import DynamixelError
-from dynamixel_driver.protocol import (
-    P2_ALERT,
-    decode_hardware_error,
-    decode_p1_error,
-    decode_p2_error,
-)
 from dynamixel_driver.latency import (
     LATENCY_OK_MS,
     latency_timer_ms,
     latency_warning,
     predicted_cycle_s,
+)
+from dynamixel_driver.protocol import (
+    P2_ALERT,
+    decode_hardware_error,
+    decode_p1_error,
+    decode_p2_error,
 )
 from dynamixel_driver.units import (
     effort_from_load,
@@ -903,7 +903,9 @@ class DynamixelBus:
                 int.from_bytes(back.data[goal_f.address - start : goal_f.end - start], "little")
             )
             now = present_f.decode(
-                int.from_bytes(back.data[present_f.address - start : present_f.end - start], "little")
+                int.from_bytes(
+                    back.data[present_f.address - start : present_f.end - start], "little"
+                )
             )
             if goal != target:
                 return ArmResult(False, f"goal read back {goal}, written {target}", target)

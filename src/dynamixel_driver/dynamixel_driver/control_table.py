@@ -471,7 +471,10 @@ def _table(doc: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
 
 def load_model_file(text: str, where: str = "<model>") -> ServoModel:
     """A :class:`ServoModel` from the YAML of a model file (see the README)."""
-    doc = yaml.safe_load(text)
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise DynamixelError(f"{where}: not YAML ({exc})") from None
     if not isinstance(doc, Mapping):
         raise DynamixelError(f"{where}: a model file is a mapping")
     unknown = set(doc) - _MODEL_KEYS

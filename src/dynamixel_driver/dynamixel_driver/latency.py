@@ -58,7 +58,7 @@ def _rule_path() -> str:
         from ament_index_python.packages import get_package_share_directory
 
         return str(Path(get_package_share_directory("dynamixel_driver")) / "config" / UDEV_RULE)
-    except Exception:  # noqa: BLE001 (not installed with ament: name it as in the source)
+    except Exception:
         return f"src/dynamixel_driver/config/{UDEV_RULE}"
 
 
