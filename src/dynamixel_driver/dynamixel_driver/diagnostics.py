@@ -18,9 +18,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dynamixel_driver.bus import ALARM_FLAGS, INVALID_REASONS, ServoHealth
+from dynamixel_driver.bus import ALARM_FLAGS, INVALID_REASONS, DynamixelBus, ServoHealth
+from dynamixel_driver.latency import LATENCY_OK_MS
 
-__all__ = ["ERROR", "OK", "STALE", "WARN", "ServoDiagnostic", "servo_diagnostic"]
+__all__ = [
+    "ERROR",
+    "OK",
+    "STALE",
+    "WARN",
+    "ServoDiagnostic",
+    "bus_diagnostic",
+    "servo_diagnostic",
+]
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
@@ -82,4 +91,32 @@ def servo_diagnostic(h: ServoHealth, replies_per_s: float | None = None) -> Serv
     ]
     if replies_per_s is not None:
         values.append(("replies_per_s", f"{replies_per_s:.1f}"))
+    return ServoDiagnostic(level, message, tuple(values))
+
+
+def bus_diagnostic(bus: DynamixelBus) -> ServoDiagnostic:
+    """Level, message and key-values of the port: open or not, the achieved cycle rate
+    against the bus limit (:meth:`DynamixelBus.predicted_cycle_s`: bytes at the baud rate,
+    return delays, and the USB adapter's latency timer per reply transaction), the timer.
+
+    ERROR when the port is not open; WARN when the latency timer is above 1 ms (the message
+    is the fix: the package's udev rule); OK otherwise.
+    """
+    if not bus.is_open:
+        level, message = ERROR, bus.port_error or "closed"
+    elif bus.latency_warning:
+        level, message = WARN, bus.latency_warning
+    else:
+        level, message = OK, "open"
+    rate = bus.cycle_rate_hz
+    limit = 1.0 / bus.predicted_cycle_s()
+    lat = bus.latency_timer_ms
+    values = [
+        ("cycle_rate_hz", f"{rate:.1f}" if rate is not None else "unknown"),
+        ("bus_limit_hz", f"{limit:.1f}"),
+        ("cycle_rate_of_limit", f"{rate / limit:.2f}" if rate is not None else "unknown"),
+        ("latency_timer_ms", str(lat) if lat is not None else "none (not a USB serial adapter)"),
+        ("latency_timer_ok_ms", str(LATENCY_OK_MS)),
+        ("baud_rate", str(bus.baud_rate)),
+    ]
     return ServoDiagnostic(level, message, tuple(values))

@@ -32,7 +32,7 @@ from articulated_description import load_servo_map
 from articulated_description.description import joint_limits
 from dynamixel_driver.bus import ALARM_FLAGS, DynamixelBus, ServoStatus
 from dynamixel_driver.control_table import model_by_name
-from dynamixel_driver.diagnostics import ERROR, OK, WARN, servo_diagnostic
+from dynamixel_driver.diagnostics import ERROR, OK, WARN, bus_diagnostic, servo_diagnostic
 from dynamixel_driver.errors import DynamixelError
 from dynamixel_driver.trajectory import (
     TrajectoryFollower,
@@ -329,11 +329,13 @@ class DynamixelDriverNode(Node):
         self.follower.set_limits(self._velocity_limits, self._p["acceleration_limit_rad_s2"])
         speeds = self._moving_speeds()
         for dxl_id in sorted(self._armed):
-            if self.bus.health[dxl_id].model.has("moving_speed"):
-                reply = self.bus.write(dxl_id, "moving_speed", speeds[dxl_id])
+            model = self.bus.health[dxl_id].model
+            if model.has_role("speed_limit"):  # Moving Speed, Profile Velocity
+                item = model.item("speed_limit").name
+                reply = self.bus.write(dxl_id, item, speeds[dxl_id])
                 if not reply.ok:
                     self.get_logger().warning(
-                        f"{self._entry[dxl_id].joint}: Moving Speed not written ({reply.reason})"
+                        f"{self._entry[dxl_id].joint}: {item} not written ({reply.reason})"
                     )
         self.get_logger().info(
             f"velocity_scale {self._p['velocity_scale']:g}, acceleration limit "
@@ -363,6 +365,8 @@ class DynamixelDriverNode(Node):
         if self._port_logged:
             self.get_logger().info(f"port {self.bus.device} is back")
         self._port_logged = False
+        if self.bus.latency_warning:
+            self.get_logger().warning(self.bus.latency_warning)
         if self._torque_wanted:
             self._arm(self._entry, "port open")
 
@@ -727,8 +731,10 @@ class DynamixelDriverNode(Node):
         port = DiagnosticStatus()
         port.name = f"dynamixel_driver: port {self.bus.device}"
         port.hardware_id = self.bus.device
-        port.level = (OK if self.bus.is_open else ERROR).to_bytes(1, "little")
-        port.message = "open" if self.bus.is_open else (self.bus.port_error or "closed")
+        d = bus_diagnostic(self.bus)
+        port.level = d.level.to_bytes(1, "little")
+        port.message = d.message
+        port.values = [KeyValue(key=k, value=v) for k, v in d.values]
         msg.status.append(port)
         msg.status.append(self._control_status())
         for dxl_id, h in self.bus.health.items():

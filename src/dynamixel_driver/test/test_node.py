@@ -845,3 +845,21 @@ def test_continue_ends_a_hold_after_an_alarm(harness: Harness, emulator: ServoBu
     entry = QUAD.by_joint("fl_lift_joint")
     wait_for(lambda: emulator.servo(6).present_position_ticks == ticks_from_rad(0.8, entry))
     assert emulator.servo(4).torque_limit == 0  # the alarmed servo itself stays shut down
+
+
+def test_port_diagnostics_report_the_cycle_rate(
+    harness: Harness, emulator: ServoBusEmulator
+) -> None:
+    """/diagnostics: the achieved cycle rate beside the bus limit and the latency timer (the
+    emulator's pty has none: no USB serial adapter, so no warning)."""
+    port = f"dynamixel_driver: port {emulator.port_name}"
+
+    def values() -> dict[str, str]:
+        d = harness.diagnostics.get(port)
+        return {kv.key: kv.value for kv in d.values} if d is not None else {}
+
+    wait_for(lambda: values().get("cycle_rate_hz", "unknown") != "unknown", what="cycle rate")
+    v = values()
+    assert 0.0 < float(v["cycle_rate_hz"]) <= float(v["bus_limit_hz"])
+    assert v["latency_timer_ms"].startswith("none")
+    assert harness.diagnostics[port].level == OK
