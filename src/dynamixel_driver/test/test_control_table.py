@@ -137,4 +137,5 @@ def test_errors() -> None:
         AX_12A.field("hardware_error_status")
     with pytest.raises(DynamixelError, match="overlap"):
         ServoModel("bad", 1, 1.0, (*AX_12A.fields, Field("x", 31, 2, "RW", "RAM", 0)))
-    assert set(MODELS) == {"AX-12A", "XL-320"}
+    # the set grows with each model file (issue 15): the two first ones stay
+    assert {"AX-12A", "XL-320"} <= set(MODELS)

@@ -93,7 +93,7 @@ def test_prediction_counts_one_latency_per_reply_transaction() -> None:
     assert base == pytest.approx((14 + 38 + 44 + 22 + 8 * 21) * 10 / 1_000_000)
 
 
-def load_model(name: str):
+def load_model(name: str):  # a model by name (for the prediction)
     from dynamixel_driver import model_by_name
 
     return model_by_name(name)

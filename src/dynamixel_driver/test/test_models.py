@@ -86,7 +86,28 @@ KNOWN = {
         "profile_velocity": (112, 4, "speed_limit", "unsigned"),
     },
 }
-MODEL_NUMBERS = {"AX-12A": 12, "XL-320": 350, "XM430-W350": 1020, "XL430-W250": 1060}
+KNOWN |= {
+    "XH430-W350": {"current_limit": (38, 2, "current_limit", "unsigned")},
+    "XC430-W240": {"present_load": (126, 2, "present_load", "twos_complement")},
+    "XM540-W150": {
+        "present_current": (126, 2, "present_current", "twos_complement"),
+        "external_port_data_1": (152, 2, None, "unsigned"),
+    },
+    "XL330-M288": {
+        "present_current": (126, 2, "present_current", "twos_complement"),
+        "pwm_slope": (62, 1, None, "unsigned"),
+    },
+}
+MODEL_NUMBERS = {
+    "AX-12A": 12,
+    "XL-320": 350,
+    "XM430-W350": 1020,
+    "XL430-W250": 1060,
+    "XH430-W350": 1000,
+    "XC430-W240": 1080,
+    "XM540-W150": 1130,
+    "XL330-M288": 1200,
+}
 
 
 @pytest.mark.parametrize("name", sorted(KNOWN))
@@ -98,7 +119,7 @@ def test_known_addresses_sizes_roles(name: str) -> None:
     for item, (address, size, role, encoding) in KNOWN[name].items():
         f = m.field(item)
         assert (f.address, f.size, f.role, f.encoding) == (address, size, role, encoding), item
-        assert m.item(role) is f
+        assert role is None or m.item(role) is f
 
 
 def test_x_series_differences_from_the_emanual() -> None:
@@ -137,6 +158,12 @@ def test_raw_values_and_their_units() -> None:
     assert volts(120, MODELS["XM430-W350"]) == pytest.approx(12.0)
     # XL430-W250: Present Load -1000 (0xFC18) is -100 %
     assert effort_from_load(0xFC18, xl) == -1.0
+    # per-model values over the shared X table (e-manual Control Tables)
+    assert MODELS["XH430-W350"].field("current_limit").default == 648
+    assert MODELS["XM540-W150"].field("current_limit").default == 2047
+    assert MODELS["XL330-M288"].item("present_current").si_per_unit == pytest.approx(1e-3)
+    assert MODELS["XC430-W240"].field("velocity_limit").default == 306
+    assert MODELS["XL330-M288"].no_load_rpm == 103.0 and MODELS["XH430-W350"].no_load_rpm == 30.0
     # Profile Velocity for 1 rad/s: 1 / (0.229 rpm) = 41.7 -> 42
     assert moving_speed_from_rad_s(1.0, MODELS["XM430-W350"]) == 42
     assert moving_speed_from_rad_s(1e6, MODELS["XM430-W350"]) == 32767

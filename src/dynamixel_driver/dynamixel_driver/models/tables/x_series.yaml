@@ -1,9 +1,13 @@
 # The X-series control table layout (Protocol 2.0), shared by the XL430, XC430, XM430,
 # XH430 and XM540 models: each model file says `extends: x_series` and lists what differs
 # (initial values, ranges, units; null removes an item, e.g. Current Limit on the XL430).
-# Source: ROBOTIS e-manual, e.g. https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/
-# ("Control Table of EEPROM Area", "Control Table of RAM Area" and the item descriptions:
-# units and ranges). Values here are the XM430-W350's.
+# Source: ROBOTIS e-manual, https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/ and
+# https://emanual.robotis.com/docs/en/dxl/x/xm430-w210/ ("Control Table of EEPROM Area",
+# "Control Table of RAM Area" with their Range and Unit columns). Values here are the
+# XM430-W350's. Two ranges are widened to take their own initial values: Secondary ID
+# (Range 0 ~ 252, initial 255: 253 and above switch it off) and Bus Watchdog (Range 1 ~ 127,
+# initial 0: off). Acceleration Limit (40) of early firmware is not in the current table;
+# models that list it add it.
 # Encodings: Homing Offset, Goal PWM/Current/Velocity/Position, Present PWM/Current/Velocity/
 # Position and the trajectories are signed (two's complement of their size; "negative
 # values are the clockwise direction"). Goal Position's range is that of Position Control
@@ -16,7 +20,7 @@ items:
   - {name: id, address: 7, size: 1, access: RW, area: EEPROM, default: 1, min: 0, max: 252, role: id}
   - {name: baud_rate, address: 8, size: 1, access: RW, area: EEPROM, default: 1, min: 0, max: 7, role: baud_rate}
   - {name: return_delay_time, address: 9, size: 1, access: RW, area: EEPROM, default: 250, min: 0, max: 254, role: return_delay_time, unit: us, unit_value: 2}
-  - {name: drive_mode, address: 10, size: 1, access: RW, area: EEPROM, default: 0, min: 0, max: 13, role: drive_mode}
+  - {name: drive_mode, address: 10, size: 1, access: RW, area: EEPROM, default: 0, min: 0, max: 5, role: drive_mode}
   - {name: operating_mode, address: 11, size: 1, access: RW, area: EEPROM, default: 3, min: 0, max: 16, role: operating_mode}
   - {name: secondary_id, address: 12, size: 1, access: RW, area: EEPROM, default: 255, min: 0, max: 255}
   - {name: protocol_type, address: 13, size: 1, access: RW, area: EEPROM, default: 2, min: 1, max: 2}
@@ -27,7 +31,6 @@ items:
   - {name: min_voltage_limit, address: 34, size: 2, access: RW, area: EEPROM, default: 95, min: 95, max: 160, role: min_voltage_limit, unit: V, unit_value: 0.1}
   - {name: pwm_limit, address: 36, size: 2, access: RW, area: EEPROM, default: 885, min: 0, max: 885, unit: percent, unit_value: 0.113}
   - {name: current_limit, address: 38, size: 2, access: RW, area: EEPROM, default: 1193, min: 0, max: 1193, role: current_limit, unit: mA, unit_value: 2.69}
-  - {name: acceleration_limit, address: 40, size: 4, access: RW, area: EEPROM, default: 32767, min: 0, max: 32767, unit: rev/min2, unit_value: 214.577}
   - {name: velocity_limit, address: 44, size: 4, access: RW, area: EEPROM, default: 350, min: 0, max: 1023, role: velocity_limit, unit: rpm, unit_value: 0.229}
   - {name: max_position_limit, address: 48, size: 4, access: RW, area: EEPROM, default: 4095, min: 0, max: 4095, role: max_position_limit, unit: position}
   - {name: min_position_limit, address: 52, size: 4, access: RW, area: EEPROM, default: 0, min: 0, max: 4095, role: min_position_limit, unit: position}
