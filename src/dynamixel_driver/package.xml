@@ -3,7 +3,7 @@
 <package format="3">
   <name>dynamixel_driver</name>
   <version>0.1.0</version>
-  <description>Driver for AX-12A (Protocol 1.0) and XL-320 (Protocol 2.0) servos on ROBOTIS dynamixel_sdk, and a wire-level servo-bus emulator on a pseudo-terminal.</description>
+  <description>Driver for Dynamixel servos (Protocol 1.0 and 2.0; AX-12A, XL-320 and X-series models as data files) on ROBOTIS dynamixel_sdk, and a wire-level servo-bus emulator on a pseudo-terminal.</description>
   <maintainer email="maintainers@example.com">Articulated robots stack maintainers</maintainer>
   <license>Apache-2.0</license>
 

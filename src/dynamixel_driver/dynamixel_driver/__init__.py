@@ -1,10 +1,12 @@
-"""Driver for AX-12A (Protocol 1.0) and XL-320 (Protocol 2.0) servos on ROBOTIS dynamixel_sdk, and
-a wire-level servo-bus emulator on a pseudo-terminal.
+"""Driver for Dynamixel servos on ROBOTIS dynamixel_sdk (Protocol 1.0 and 2.0 on one bus; each
+model a data file: AX-12A, XL-320, X series), and a wire-level servo-bus emulator on a
+pseudo-terminal.
 
 Core modules (no rclpy): :mod:`~dynamixel_driver.control_table` (servo models as data),
 :mod:`~dynamixel_driver.units`, :mod:`~dynamixel_driver.protocol` (packets),
 :mod:`~dynamixel_driver.bus` (dynamixel_sdk access), :mod:`~dynamixel_driver.emulator`,
-:mod:`~dynamixel_driver.trajectory`, :mod:`~dynamixel_driver.diagnostics`. The ROS node is
+:mod:`~dynamixel_driver.trajectory`, :mod:`~dynamixel_driver.diagnostics`,
+:mod:`~dynamixel_driver.latency` (the USB adapter's latency timer). The ROS node is
 :mod:`dynamixel_driver.node` (imported on its own, so the core loads without rclpy).
 """
 

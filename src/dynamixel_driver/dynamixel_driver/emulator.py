@@ -1,11 +1,13 @@
 """A chain of emulated Dynamixel servos on a pseudo-terminal, byte for byte.
 
-:class:`ServoBusEmulator` opens a pty and answers on it like AX-12A (Protocol 1.0) and
-XL-320 (Protocol 2.0) servos daisy-chained on one half-duplex line, as on the quadruped:
+:class:`ServoBusEmulator` opens a pty and answers on it like servos daisy-chained on one
+half-duplex line, e.g. AX-12A (Protocol 1.0) and XL-320 (Protocol 2.0) as on the quadruped:
 the driver (or any Dynamixel software, e.g. ROBOTIS ``dynamixel_sdk``) opens
-:attr:`ServoBusEmulator.port_name` as if it were ``/dev/ttyUSB0``.
+:attr:`ServoBusEmulator.port_name` as if it were ``/dev/ttyUSB0``. Each servo emulates its
+model from the model's data file (:mod:`dynamixel_driver.control_table`), by role and
+encoding: the same file the driver reads.
 
-What it does (ROBOTIS e-manual, Protocol 1.0 and 2.0 pages and the two control tables):
+What it does (ROBOTIS e-manual, Protocol 1.0 and 2.0 pages and the models' control tables):
 
 - Protocol 1.0: checksum, PING, READ, WRITE, REG_WRITE/ACTION, FACTORY_RESET, SYNC_WRITE,
   status packets with the error bits (alarm conditions, checksum, range, angle limit,
@@ -19,6 +21,8 @@ What it does (ROBOTIS e-manual, Protocol 1.0 and 2.0 pages and the two control t
 - Optional baud-rate timing: each byte takes 10 bits at the bus baud rate, the line is
   shared (half duplex), replies come after the instruction, the return delay and their own
   transmission.
+- Optional USB adapter latency (``latency_ms``): every reply is held that long before it is
+  written to the pty, as an FTDI adapter's latency timer holds a short packet.
 - A motion model (present position moves to the goal at the moving speed, or at the
   no-load speed when Moving Speed is 0) that can be switched off so an external physics
   engine sets the present positions instead (:attr:`ServoBusEmulator.motion_model`).
