@@ -11,6 +11,13 @@ and value ranges checked) against the raw path it replaced (:class:`RawFeedbackB
 SDK's ``readTxRx`` and the sync read's fixed-length slices, no checks), so that the load of
 the shared machine falls on both alike; ``validated/raw`` is their ratio of cycles/s.
 
+Then the USB adapter's latency timer: the emulator holds each reply 1 ms and 16 ms (as an
+FTDI adapter at the udev rule's 1 ms and at the Linux default), the bus learns the timer from
+a fake sysfs file as it would from ``/sys/bus/usb-serial/devices/ttyUSBn/latency_timer``;
+printed: measured cycles/s, the prediction (``DynamixelBus.predicted_cycle_s``: bytes,
+return delays, the timer once per reply transaction) and their ratio, beside the bus limit
+without latency.
+
 Run with ``make bench`` or ``python src/dynamixel_driver/benchmarks/bench_control_cycle.py``
 (after sourcing install/setup.bash).
 """
@@ -18,6 +25,7 @@ Run with ``make bench`` or ``python src/dynamixel_driver/benchmarks/bench_contro
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -250,6 +258,46 @@ def run(robot: str) -> dict[str, float]:
     }
 
 
+LATENCY_DURATION_S = 3.0  # per robot and latency
+
+
+def run_latency(robot: str, latency_ms: float) -> dict[str, float]:
+    """Cycles/s with the emulator holding each reply ``latency_ms``, and the prediction."""
+    servos = list(load_servo_map(robot).servos)
+    with tempfile.TemporaryDirectory() as tmp:
+        link = Path(tmp) / "ttyDXL"
+        args = ["--robot", robot, "--link", str(link), "--baud-timing"]
+        args += ["--baud-rate", str(BAUD), "--return-delay", str(RETURN_DELAY)]
+        args += ["--latency-ms", str(latency_ms)]
+        with emulator_process(args):
+            sysfs = Path(tmp) / "sys" / "bus" / "usb-serial" / "devices"
+            tty = sysfs / os.path.basename(os.path.realpath(link))
+            tty.mkdir(parents=True)
+            (tty / "latency_timer").write_text(f"{latency_ms:g}\n")
+            bus = DynamixelBus(
+                str(link),
+                BAUD,
+                servos,
+                packet_timeout_ms=4.0,
+                stale_after=NEVER,
+                sysfs_root=str(Path(tmp) / "sys"),
+            )
+            bus.open()
+            t0 = time.perf_counter()
+            cycles, complete = _cycles(bus, servos, LATENCY_DURATION_S, t0)
+            elapsed = time.perf_counter() - t0
+            predicted = bus.predicted_cycle_s()
+            limit = 1.0 / bus.predicted_cycle_s(0.0)
+            bus.close()
+    rate = cycles / elapsed
+    return {
+        "rate": rate,
+        "predicted": 1.0 / predicted,
+        "limit": limit,
+        "incomplete": cycles - complete,
+    }
+
+
 def main() -> int:
     print(
         f"control cycle: sync write of goals + read of all feedback, {BAUD} bps, "
@@ -283,6 +331,19 @@ def main() -> int:
         "quadruped target (>= 200 cycles/s and >= 0.5 of the bus limit):",
         "met" if ok else "NOT met",
     )
+    print(f"\nUSB adapter latency timer (emulated): {LATENCY_DURATION_S:g} s per robot and latency")
+    print(
+        f"{'robot':<10} {'latency':>7} {'cycles/s':>9} {'predicted':>9} {'measured/pred':>13} "
+        f"{'bus limit':>9} {'incomplete':>10}"
+    )
+    for robot in ("quadruped", "snake16"):
+        for latency in (1.0, 16.0):
+            r = run_latency(robot, latency)
+            print(
+                f"{robot:<10} {latency:>5g}ms {r['rate']:>9.1f} {r['predicted']:>9.1f} "
+                f"{r['rate'] / r['predicted']:>13.2f} {r['limit']:>9.0f} {r['incomplete']:>10}",
+                flush=True,
+            )
     return 0
 
 
