@@ -401,7 +401,9 @@ class DynamixelBus:
             self.health[s.id] = ServoHealth(entry=s, model=model)
         self._port: BoundedPortHandler | None = None
         self._ph = {1.0: sdk.PacketHandler(1.0), 2.0: sdk.PacketHandler(2.0)}
-        self._range_checks: dict[tuple[str, int, int], list[tuple[int, int, Field]]] = {}
+        self._range_checks: dict[
+            tuple[str, int, int], list[tuple[int, int, int, int, Field | None]]
+        ] = {}
         self.port_error: str | None = None
         self.sysfs_root = sysfs_root
         self.latency_timer_ms: int | None = None  # read at open(); None: not a USB serial
@@ -555,17 +557,23 @@ class DynamixelBus:
         return decode_hardware_error(h.model.hardware_error_bits, data[0]) or ("alert",)
 
     @staticmethod
-    def _valid_raw(model: ServoModel, f: Field, raw: int) -> bool:
-        """A value read back from item ``f`` is one the servo can report.
+    def _bounds(model: ServoModel, f: Field) -> tuple[int, int, bool] | None:
+        """``(lo, hi, decode first)`` a value read back from item ``f`` must be in, or None
+        where every value the item's bytes hold is one the servo can report.
 
-        Positions: within the model's position range (0..1023 on the AX-12A, 0..4095 on the
-        X series in position control mode), decoded by the item's encoding; other items:
-        within their write range where they have one, else well formed for their encoding
-        (sign-magnitude at bit 10: nothing above bit 10, i.e. 0..2047).
+        Positions: the model's position range (0..1023 on the AX-12A, 0..4095 on the X
+        series in position control mode), decoded by the item's encoding; other items: their
+        write range where they have one (signed for two's complement); sign-magnitude at bit
+        10: nothing above bit 10 (0..2047).
         """
+        signed = f.encoding == "twos_complement"
         if f.role in _POSITION_ROLES:
-            return model.position_min_ticks <= f.decode(raw) <= model.position_max_ticks
-        return f.in_range(raw)
+            return model.position_min_ticks, model.position_max_ticks, signed
+        if f.min is not None and f.max is not None:
+            return f.min, f.max, signed
+        if f.encoding == "sign_magnitude_bit10":
+            return 0, 0x7FF, False
+        return None
 
     def _invalid(self, dxl_id: int, reply: Reply, start: int, length: int) -> str:
         """Why a READ reply of ``length`` bytes from ``start`` is not data ("" if it is).
@@ -582,15 +590,19 @@ class DynamixelBus:
             return "error_status"
         key = (model.name, start, length)
         checks = self._range_checks.get(key)
-        if checks is None:  # (offset, end, item) of each whole item in the block, once
+        if checks is None:  # (offset, end, lo, hi, item to decode) of each whole item, once
             checks = self._range_checks[key] = [
-                (f.address - start, f.end - start, f)
+                (f.address - start, f.end - start, lo, hi, f if signed else None)
                 for f in model.fields
-                if start <= f.address and f.end <= start + length
+                if start <= f.address
+                and f.end <= start + length
+                and (bounds := self._bounds(model, f)) is not None
+                for lo, hi, signed in (bounds,)
             ]
         d = reply.data
-        for a, b, f in checks:
-            if not self._valid_raw(model, f, int.from_bytes(d[a:b], "little")):
+        for a, b, lo, hi, f in checks:
+            v = int.from_bytes(d[a:b], "little")
+            if not lo <= (v if f is None else f.decode(v)) <= hi:
                 return "out_of_range"
         return ""
 

@@ -311,6 +311,9 @@ class ServoModel:
             missing.append("present_load or present_current")
         if missing:
             raise DynamixelError(f"{self.name}: control table lacks {', '.join(missing)}")
+        # look-ups by name and role, once (the control cycle asks for them every cycle)
+        object.__setattr__(self, "_by_name", {f.name: f for f in self.fields})
+        object.__setattr__(self, "_by_role", {f.role: f for f in self.fields if f.role})
         effort = self.effort_item
         if not effort.full_scale:
             raise DynamixelError(f"{self.name}: {effort.name} needs a full_scale")
@@ -318,49 +321,44 @@ class ServoModel:
     # ------------------------------------------------------------------ look-ups
     def field(self, name: str) -> Field:
         """The field called ``name``; DynamixelError if this model has none."""
-        for f in self.fields:
-            if f.name == name:
-                return f
+        f = self._by_name.get(name)  # type: ignore[attr-defined]
+        if f is not None:
+            return f
         raise DynamixelError(
             f"{self.name} has no control-table item {name!r}; it has "
             + ", ".join(f.name for f in self.fields)
         )
 
     def has(self, name: str) -> bool:
-        return any(f.name == name for f in self.fields)
+        return name in self._by_name  # type: ignore[attr-defined]
 
     def item(self, role: str) -> Field:
         """The item playing ``role`` (``"effort"``: present_current, else present_load)."""
         if role == "effort":
             return self.effort_item
-        for f in self.fields:
-            if f.role == role:
-                return f
+        f = self._by_role.get(role)  # type: ignore[attr-defined]
+        if f is not None:
+            return f
         raise DynamixelError(
             f"{self.name} has no item for role {role!r}; roles: "
             + ", ".join(f.role for f in self.fields if f.role)
         )
 
     def has_role(self, role: str) -> bool:
-        return role == "effort" or any(f.role == role for f in self.fields)
+        return role == "effort" or role in self._by_role  # type: ignore[attr-defined]
 
     def lookup(self, key: str) -> Field:
         """The item named ``key``, else the item playing role ``key``."""
-        for f in self.fields:
-            if f.name == key:
-                return f
-        for f in self.fields:
-            if f.role == key:
-                return f
-        return self.field(key)  # raises with the list of names
+        f = self._by_name.get(key) or self._by_role.get(key)  # type: ignore[attr-defined]
+        return f if f is not None else self.field(key)  # raises with the list of names
 
     @property
     def effort_item(self) -> Field:
         """Present Current where the model measures it, else Present Load."""
-        for role in ("present_current", "present_load"):
-            for f in self.fields:
-                if f.role == role:
-                    return f
+        by_role = self._by_role  # type: ignore[attr-defined]
+        f = by_role.get("present_current") or by_role.get("present_load")
+        if f is not None:
+            return f
         raise DynamixelError(f"{self.name} has neither present_current nor present_load")
 
     # ------------------------------------------------------------------ derived facts

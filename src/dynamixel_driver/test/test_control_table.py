@@ -131,8 +131,8 @@ def test_model_facts() -> None:
 
 
 def test_errors() -> None:
-    with pytest.raises(DynamixelError, match="unknown servo model 'MX-28'"):
-        model_by_name("MX-28")
+    with pytest.raises(DynamixelError, match="unknown servo model 'EX-106'"):
+        model_by_name("EX-106")  # a model without a data file (MX-28 has one now)
     with pytest.raises(DynamixelError, match="has no control-table item 'hardware_error_status'"):
         AX_12A.field("hardware_error_status")
     with pytest.raises(DynamixelError, match="overlap"):

@@ -103,11 +103,18 @@ def test_cycle_rate_at_16_ms_matches_the_prediction(tmp_path: Path) -> None:
     """Emulator latency 16 ms, baud timing on; the bus learns 16 ms from a fake sysfs."""
     with ServoBusEmulator(QUAD, baud_timing=True, return_delay_time=0, latency_ms=16.0) as em:
         tty = os.path.basename(os.path.realpath(em.port_name))
+        # packet_timeout_ms 200, not the production 4: a VM stall must not lose a reply (the
+        # root conftest.py's patient_sdk); a reply that does come is not delayed by it
         bus = DynamixelBus(
-            em.port_name, 1_000_000, QUAD.servos, sysfs_root=str(fake_sysfs(tmp_path, tty, "16"))
+            em.port_name,
+            1_000_000,
+            QUAD.servos,
+            packet_timeout_ms=200,
+            sysfs_root=str(fake_sysfs(tmp_path, tty, "16")),
         )
         bus.open()
         try:
+            assert all(h.return_delay_time == 0 for h in bus.health.values())  # read at open
             goals = {s.id: 512 for s in QUAD.servos}
             bus.write_goals(goals)
             bus.read_feedback()

@@ -15,6 +15,7 @@ model is read through it from the emulator, and every writable item written and 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import dynamixel_sdk as sdk
@@ -97,6 +98,12 @@ KNOWN |= {
         "present_current": (126, 2, "present_current", "twos_complement"),
         "pwm_slope": (62, 1, None, "unsigned"),
     },
+    "AX-18A": {"max_torque": (14, 2, "max_torque", "unsigned")},
+    "MX-28": {
+        "multi_turn_offset": (20, 2, None, "twos_complement"),
+        "present_speed": (38, 2, "present_velocity", "sign_magnitude_bit10"),
+        "goal_acceleration": (73, 1, "profile_acceleration", "unsigned"),
+    },
 }
 MODEL_NUMBERS = {
     "AX-12A": 12,
@@ -107,6 +114,8 @@ MODEL_NUMBERS = {
     "XC430-W240": 1080,
     "XM540-W150": 1130,
     "XL330-M288": 1200,
+    "AX-18A": 18,
+    "MX-28": 29,
 }
 
 
@@ -164,6 +173,12 @@ def test_raw_values_and_their_units() -> None:
     assert MODELS["XL330-M288"].item("present_current").si_per_unit == pytest.approx(1e-3)
     assert MODELS["XC430-W240"].field("velocity_limit").default == 306
     assert MODELS["XL330-M288"].no_load_rpm == 103.0 and MODELS["XH430-W350"].no_load_rpm == 30.0
+    # AX-18A: Max Torque 983, Temperature Limit 75; MX-28: 4096 ticks a turn, 0.114 rpm
+    assert MODELS["AX-18A"].field("max_torque").default == 983
+    assert MODELS["AX-18A"].field("temperature_limit").default == 75
+    mx = entry("MX-28")
+    assert rad_from_ticks(2048 + 1024, mx) == pytest.approx(math.pi / 2)
+    assert rad_s_from_speed(1024 + 300, mx) == pytest.approx(-300 * 0.114 * rpm)
     # Profile Velocity for 1 rad/s: 1 / (0.229 rpm) = 41.7 -> 42
     assert moving_speed_from_rad_s(1.0, MODELS["XM430-W350"]) == 42
     assert moving_speed_from_rad_s(1e6, MODELS["XM430-W350"]) == 32767
@@ -285,12 +300,12 @@ def test_driver_runs_x_series_servos_by_role() -> None:
             assert all(r.ok for r in bus.arm(moving_speed=speeds).values())
             assert em.servo(1).get("profile_velocity") == speeds[1]
             bus.write_goals({1: 2048 - 300, 2: 2048 + 300, 3: 2048})
-            for _ in range(200):
+            deadline = time.monotonic() + 10.0  # 0.46 rad at 2 rad/s: about 0.23 s
+            while True:
                 fb = bus.read_feedback()
                 if fb[1].position_ticks == 2048 - 300 and fb[2].position_ticks == 2048 + 300:
                     break
-            else:
-                raise AssertionError(f"did not arrive: {fb}")
+                assert time.monotonic() < deadline, f"did not arrive: {fb}"
             assert fb[1].position_rad == pytest.approx(-300 * MODELS["XM430-W350"].rad_per_tick)
             # servo 2 turns the other way (direction -1): +300 ticks is a negative angle
             assert fb[2].position_rad == fb[1].position_rad
@@ -304,6 +319,12 @@ def test_driver_runs_x_series_servos_by_role() -> None:
             assert status.voltage_range_v == (9.5, 16.0)
         finally:
             bus.close()
+
+
+def test_torque_limit_starts_at_max_torque() -> None:
+    """AX-18A "Torque Limit (34)": initial value "ADD 14&15" (Max Torque, 983)."""
+    with ServoBusEmulator([(1, "AX-18A", 1.0)]) as em:
+        assert em.servo(1).torque_limit == 983
 
 
 def test_x_series_alarm_shutdown_clears_torque_enable() -> None:
