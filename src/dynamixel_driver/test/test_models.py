@@ -99,6 +99,10 @@ KNOWN |= {
         "pwm_slope": (62, 1, None, "unsigned"),
     },
     "AX-18A": {"max_torque": (14, 2, "max_torque", "unsigned")},
+    "MX-28(2.0)": {
+        "acceleration_limit": (40, 4, None, "unsigned"),
+        "present_load": (126, 2, "present_load", "twos_complement"),
+    },
     "MX-28": {
         "multi_turn_offset": (20, 2, None, "twos_complement"),
         "present_speed": (38, 2, "present_velocity", "sign_magnitude_bit10"),
@@ -116,6 +120,7 @@ MODEL_NUMBERS = {
     "XL330-M288": 1200,
     "AX-18A": 18,
     "MX-28": 29,
+    "MX-28(2.0)": 30,
 }
 
 
