@@ -97,7 +97,11 @@ __all__ = [
 
 # Flags that mean the servo itself is in trouble (alarm conditions), as opposed to flags
 # about an instruction it received (checksum, range, ...).
-ALARM_FLAGS = frozenset({"overload", "overheating", "input_voltage"})
+# The X series' Hardware Error Status adds motor encoder and electrical shock errors (e-manual
+# "Shutdown(63)"): alarms too, with the same shutdown.
+ALARM_FLAGS = frozenset(
+    {"overload", "overheating", "input_voltage", "motor_encoder", "electrical_shock"}
+)
 _PORT_ERRORS = (OSError, serial.SerialException, termios.error)
 
 # Why a reply that came back intact (checksum/CRC right) was still not taken as data.
@@ -630,7 +634,11 @@ class DynamixelBus:
         return self._reply(dxl_id, model_number.to_bytes(2, "little"), result, error)
 
     def read(self, dxl_id: int, name: str) -> Reply:
-        """READ of one control-table item (by name, from the servo's model), validated."""
+        """READ of one control-table item (by name, from the servo's model), validated.
+
+        ``Reply.value`` is the raw unsigned value: decode a signed item with
+        ``model.field(name).decode(reply.value)``.
+        """
         f = self.health[dxl_id].model.field(name)
         return self.read_block(dxl_id, f.address, f.size)
 

@@ -41,8 +41,8 @@ What it does (ROBOTIS e-manual, Protocol 1.0 and 2.0 pages and the models' contr
 
 Limitations: a servo that is silent in the middle of a SYNC_READ does not stop the servos
 after it (a real bus may stay silent); Protocol 1.0 BULK_READ (MX series only) is not
-emulated because the AX-12A has none; a Protocol 1.0 servo with ID 253 (0xFD) would be
-mistaken for a Protocol 2.0 header, as on a real mixed bus.
+emulated (the driver reads Protocol 1.0 servos with one READ each); a Protocol 1.0 servo
+with ID 253 (0xFD) would be mistaken for a Protocol 2.0 header, as on a real mixed bus.
 """
 
 from __future__ import annotations

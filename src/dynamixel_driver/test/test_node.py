@@ -863,3 +863,50 @@ def test_port_diagnostics_report_the_cycle_rate(
     assert 0.0 < float(v["cycle_rate_hz"]) <= float(v["bus_limit_hz"])
     assert v["latency_timer_ms"].startswith("none")
     assert harness.diagnostics[port].level == OK
+
+
+def test_a_servo_of_another_model_is_refused_at_start(
+    rclpy_context: Any, spin_in_background: Any, tmp_path: Path
+) -> None:
+    """The quadruped's servo 3 is an XL-320 in the servo map; here it is an XM430-W350 (also
+    Protocol 2.0, so it answers): the port is refused, both models named, no torque on."""
+    chain = [(s.id, "XM430-W350" if s.id == 3 else s.model, s.protocol) for s in QUAD.servos]
+    with ServoBusEmulator(chain, link=tmp_path / "ttyDXL") as em:
+        driver = DynamixelDriverNode(
+            context=rclpy_context,
+            parameter_overrides=config_parameters(
+                port=em.port_name, packet_timeout_ms=PATIENT_TIMEOUT_MS
+            ),
+        )
+        probe = rclpy.create_node("probe", context=rclpy_context)
+        seen: dict[str, Any] = {}
+        logs: list[str] = []
+        probe.create_subscription(
+            DiagnosticArray,
+            "/diagnostics",
+            lambda m: seen.update({s.name: s for s in m.status}),
+            10,
+        )
+        probe.create_subscription(Log, "/rosout", lambda m: logs.append(m.msg), 100)
+        executor = MultiThreadedExecutor(num_threads=2, context=rclpy_context)
+        executor.add_node(driver)
+        executor.add_node(probe)
+        stop = spin_in_background(executor)
+        try:
+            port = f"dynamixel_driver: port {em.port_name}"
+            d = wait_for(
+                lambda: (
+                    (s := seen.get(port)) is not None and "reports XM430-W350" in s.message and s
+                ),
+                what="port refused",
+            )
+            assert d.level == b"\x02"  # ERROR
+            assert "the servo map says XL-320 (model number 350)" in d.message
+            assert "model number 1020" in d.message
+            wait_for(lambda: any("reports XM430-W350" in m for m in logs), what="logged")
+            assert not any(em.servo(s.id).torque_enabled for s in QUAD.servos)
+        finally:
+            stop()
+            driver.shutdown_servos()
+            driver.destroy_node()
+            probe.destroy_node()
