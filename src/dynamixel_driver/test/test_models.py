@@ -121,6 +121,8 @@ MODEL_NUMBERS = {
     "AX-18A": 18,
     "MX-28": 29,
     "MX-28(2.0)": 30,
+    "MX-64(2.0)": 311,
+    "MX-106(2.0)": 321,
 }
 
 
@@ -184,6 +186,10 @@ def test_raw_values_and_their_units() -> None:
     mx = entry("MX-28")
     assert rad_from_ticks(2048 + 1024, mx) == pytest.approx(math.pi / 2)
     assert rad_s_from_speed(1024 + 300, mx) == pytest.approx(-300 * 0.114 * rpm)
+    # MX(2.0): current in 3.36 mA units, full scale the Current Limit
+    assert MODELS["MX-64(2.0)"].item("present_current").si_per_unit == pytest.approx(3.36e-3)
+    assert MODELS["MX-106(2.0)"].load_full_scale == 2047
+    assert MODELS["MX-64(2.0)"].field("acceleration_limit").address == 40
     # Profile Velocity for 1 rad/s: 1 / (0.229 rpm) = 41.7 -> 42
     assert moving_speed_from_rad_s(1.0, MODELS["XM430-W350"]) == 42
     assert moving_speed_from_rad_s(1e6, MODELS["XM430-W350"]) == 32767
