@@ -4,9 +4,15 @@
 1.0 and a Protocol 2.0 packet handler on it. Per control cycle it sends
 
 - the goals of all servos of one protocol in one ``GroupSyncWrite`` (no reply), and
-- reads the feedback block (present position, speed, load, voltage, temperature) with one
-  ``GroupSyncRead`` for the Protocol 2.0 servos and one READ per Protocol 1.0 servo (the
+- reads the feedback block (the items of roles present position, velocity, load or current,
+  voltage, temperature: :data:`~dynamixel_driver.control_table.FEEDBACK_ROLES`) with one
+  ``GroupSyncRead`` per Protocol 2.0 block layout and one READ per Protocol 1.0 servo (the
   AX-12A has no sync read, and the SDK refuses one on Protocol 1.0).
+
+Every item is found by its role in the servo's model (a data file) and decoded by its
+encoding; nothing here knows an address. ``open()`` reads each servo's Model Number and
+refuses a servo map that names another model (:class:`ModelMismatchError`), and reads the
+USB adapter's latency timer (:mod:`dynamixel_driver.latency`).
 
 The SDK's integer results are converted here, once, into :class:`Reply` objects; a lost
 port becomes a :class:`~dynamixel_driver.errors.DynamixelError`.

@@ -109,12 +109,16 @@ def bus_diagnostic(bus: DynamixelBus) -> ServoDiagnostic:
     else:
         level, message = OK, "open"
     rate = bus.cycle_rate_hz
-    limit = 1.0 / bus.predicted_cycle_s()
+    predicted = bus.predicted_cycle_s()  # 0 when every servo is stale: nothing is read
+    limit = 1.0 / predicted if predicted > 0 else None
     lat = bus.latency_timer_ms
     values = [
         ("cycle_rate_hz", f"{rate:.1f}" if rate is not None else "unknown"),
-        ("bus_limit_hz", f"{limit:.1f}"),
-        ("cycle_rate_of_limit", f"{rate / limit:.2f}" if rate is not None else "unknown"),
+        ("bus_limit_hz", f"{limit:.1f}" if limit is not None else "unknown"),
+        (
+            "cycle_rate_of_limit",
+            f"{rate / limit:.2f}" if rate is not None and limit is not None else "unknown",
+        ),
         ("latency_timer_ms", str(lat) if lat is not None else "none (not a USB serial adapter)"),
         ("latency_timer_ok_ms", str(LATENCY_OK_MS)),
         ("baud_rate", str(bus.baud_rate)),

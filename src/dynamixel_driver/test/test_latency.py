@@ -134,3 +134,27 @@ def test_cycle_rate_at_16_ms_matches_the_prediction(tmp_path: Path) -> None:
             assert bus.cycle_rate_hz is not None and bus.cycle_rate_hz < 1.0 / predicted * 1.03
         finally:
             bus.close()
+
+
+def test_port_diagnostic_levels(tmp_path: Path) -> None:
+    """bus_diagnostic: ERROR closed, WARN with the timer at 16 ms (the fix as message), and
+    no division by zero when every servo is stale (nothing read, no limit known)."""
+    from dynamixel_driver.diagnostics import ERROR, WARN, bus_diagnostic
+
+    with ServoBusEmulator(QUAD) as em:
+        tty = os.path.basename(os.path.realpath(em.port_name))
+        bus = DynamixelBus(
+            em.port_name, 1_000_000, QUAD.servos, sysfs_root=str(fake_sysfs(tmp_path, tty, "16"))
+        )
+        assert bus_diagnostic(bus).level == ERROR
+        bus.open()
+        try:
+            d = bus_diagnostic(bus)
+            assert d.level == WARN and UDEV_RULE in d.message
+            values = dict(d.values)
+            assert values["latency_timer_ms"] == "16" and values["cycle_rate_hz"] == "unknown"
+            for h in bus.health.values():
+                h.stale = True
+            assert dict(bus_diagnostic(bus).values)["bus_limit_hz"] == "unknown"
+        finally:
+            bus.close()
