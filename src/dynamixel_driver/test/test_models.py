@@ -99,6 +99,11 @@ KNOWN |= {
         "pwm_slope": (62, 1, None, "unsigned"),
     },
     "AX-18A": {"max_torque": (14, 2, "max_torque", "unsigned")},
+    "MX-106": {"drive_mode": (10, 1, "drive_mode", "unsigned")},
+    "MX-64": {
+        "current": (68, 2, None, "unsigned"),
+        "goal_torque": (71, 2, "goal_torque", "sign_magnitude_bit10"),
+    },
     "MX-28(2.0)": {
         "acceleration_limit": (40, 4, None, "unsigned"),
         "present_load": (126, 2, "present_load", "twos_complement"),
@@ -122,6 +127,8 @@ MODEL_NUMBERS = {
     "MX-28": 29,
     "MX-28(2.0)": 30,
     "MX-64(2.0)": 311,
+    "MX-64": 310,
+    "MX-106": 320,
     "MX-106(2.0)": 321,
 }
 
@@ -281,7 +288,9 @@ def test_sdk_round_trips_every_item(name: str, patient_sdk: None) -> None:
                     assert _sdk_write(ph, port, f, value)[0] == OK  # answered, with an error
                     assert _sdk_write(ph, port, f, value)[1] != 0, f.name
                     continue
-                tries = [value] if f.role in _KEEP or f.name in _KEEP else [f.min, f.max]
+                lo, hi = f.value_bounds  # no range on the e-manual page: any value
+                ends = [lo if f.min is None else f.min, hi if f.max is None else f.max]
+                tries = [value] if f.role in _KEEP or f.name in _KEEP else ends
                 for v in tries:
                     raw = f.raw_of(v)
                     assert _sdk_write(ph, port, f, raw) == (OK, 0), (f.name, v)
