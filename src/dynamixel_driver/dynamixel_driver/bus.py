@@ -221,7 +221,7 @@ class ServoStatus:
     temperature_limit_c: float | None
     voltage_v: float | None
     voltage_range_v: tuple[float, float] | None
-    torque_limit: int | None = None  # 0 after an AX-12A alarm shutdown
+    torque_limit: int | None = None  # 0 after an AX-12A alarm shutdown; None: no such item
     reason: str = ""  # why the status could not be read ("" when it was)
 
     @property
