@@ -837,9 +837,10 @@ def main(args: list[str] | None = None) -> None:
             DynamixelDriverNode,
             args,
             executable="dynamixel_driver_node",
-            summary="Drives AX-12A / XL-320 servos of one port of a servo map: trajectories in "
-            "(rate-limited to the joints' velocity limits), joint states and diagnostics out; "
-            "servos armed without a jump, supervised, torque off on shutdown.",
+            summary="Drives the Dynamixel servos (any model with a data file) of one port of a "
+            "servo map: trajectories in (rate-limited to the joints' velocity limits), joint "
+            "states and diagnostics out; servos armed without a jump, supervised, torque off "
+            "on shutdown.",
             params=PARAMS,
             topics=TOPICS,
             services=SERVICES,
