@@ -648,6 +648,14 @@ class DynamixelBus:
         f = self.health[dxl_id].model.field(name)
         return self.read_block(dxl_id, f.address, f.size)
 
+    def read_role(self, dxl_id: int, role: str) -> Reply:
+        """:meth:`read` of the item playing ``role`` in the servo's model."""
+        return self.read(dxl_id, self.health[dxl_id].model.item(role).name)
+
+    def write_role(self, dxl_id: int, role: str, value: int) -> Reply:
+        """:meth:`write` of the item playing ``role`` in the servo's model."""
+        return self.write(dxl_id, self.health[dxl_id].model.item(role).name, value)
+
     def write(self, dxl_id: int, name: str, value: int) -> Reply:
         """WRITE of one control-table item, waiting for the status packet."""
         h = self.health[dxl_id]
@@ -679,7 +687,7 @@ class DynamixelBus:
         (left by an earlier run or another program): use :meth:`arm` to turn torque on.
         """
         ids = list(self.entries) if ids is None else list(ids)
-        return {i: self.write(i, "torque_enable", int(bool(enabled))) for i in ids}
+        return {i: self.write_role(i, "torque_enable", int(bool(enabled))) for i in ids}
 
     def reboot(self, dxl_id: int) -> Reply:
         """Recover a servo from an alarm shutdown.

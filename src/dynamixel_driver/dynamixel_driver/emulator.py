@@ -290,12 +290,15 @@ class EmulatedServo:
 
     @property
     def voltage_v(self) -> float:
-        """Present Voltage (V, 0.1 V resolution); settable."""
-        return self.get("present_voltage") / 10.0
+        """Present Voltage (V, in the item's unit: 0.1 V on every listed model); settable."""
+        return self.get("present_voltage") / self._units_per_volt()
 
     @voltage_v.setter
     def voltage_v(self, value: float) -> None:
-        self.set("present_voltage", round(value * 10))
+        self.set("present_voltage", round(value * self._units_per_volt()))
+
+    def _units_per_volt(self) -> float:
+        return 1.0 / (self.model.item("present_voltage").si_per_unit or 0.1)  # 10.0
 
     def position_envelope(self, reset: bool = False) -> tuple[float, float]:
         """(lowest, highest) present position in ticks since the last reset.

@@ -332,7 +332,7 @@ class DynamixelDriverNode(Node):
             model = self.bus.health[dxl_id].model
             if model.has_role("speed_limit"):  # Moving Speed, Profile Velocity
                 item = model.item("speed_limit").name
-                reply = self.bus.write(dxl_id, item, speeds[dxl_id])
+                reply = self.bus.write_role(dxl_id, "speed_limit", speeds[dxl_id])
                 if not reply.ok:
                     self.get_logger().warning(
                         f"{self._entry[dxl_id].joint}: {item} not written ({reply.reason})"
@@ -413,7 +413,7 @@ class DynamixelDriverNode(Node):
                 if not reply.ok:
                     whys.append(f"write: {reply.reason}")
                     continue
-                back = self.bus.read(dxl_id, "torque_enable")
+                back = self.bus.read_role(dxl_id, "torque_enable")
                 if back.ok and back.value == 0:
                     whys = []
                     break

@@ -124,8 +124,12 @@ def load_from_effort(fraction: float, entry: ServoLike) -> int:
 
 
 def volts(raw: int, model: ServoModel) -> float:
-    """Present Voltage / Present Input Voltage in volts (0.1 V a unit on every listed model)."""
-    return raw * (model.item("present_voltage").si_per_unit or 0.1)
+    """Present Voltage / Present Input Voltage in volts (0.1 V a unit on every listed model).
+
+    Divided by the units per volt (10.0 for 0.1 V), so that 60 is 6.0 V exactly, as
+    :func:`volts_from_raw` gives it (60 x 0.1 is 6.000000000000001).
+    """
+    return raw / (1.0 / (model.item("present_voltage").si_per_unit or 0.1))
 
 
 def volts_from_raw(raw: int) -> float:
