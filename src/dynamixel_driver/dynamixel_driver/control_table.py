@@ -348,8 +348,10 @@ class ServoModel:
         return role == "effort" or role in self._by_role  # type: ignore[attr-defined]
 
     def lookup(self, key: str) -> Field:
-        """The item named ``key``, else the item playing role ``key``."""
+        """The item named ``key``, else the item playing role ``key`` (``"effort"`` too)."""
         f = self._by_name.get(key) or self._by_role.get(key)  # type: ignore[attr-defined]
+        if f is None and key == "effort":
+            return self.effort_item
         return f if f is not None else self.field(key)  # raises with the list of names
 
     @property

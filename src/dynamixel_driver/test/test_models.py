@@ -405,3 +405,18 @@ def _model_path(name: str) -> str:
     from importlib import resources
 
     return str(resources.files("dynamixel_driver") / "models" / name)
+
+
+def test_the_world_sets_items_by_role_on_every_model() -> None:
+    """EmulatedServo.get/set take an item name or a role: the twins' "present_velocity" is
+    Present Speed (38) on an AX-12A and Present Velocity (128) on an XM430-W350."""
+    with ServoBusEmulator([(1, "AX-12A", 1.0), (2, "XM430-W350", 2.0)], motion_model=False) as em:
+        ax, xm = em.servo(1), em.servo(2)
+        ax.set("present_velocity", speed_from_rad_s(-1.0, entry("AX-12A")))
+        assert ax.get("present_speed") == 1024 + 86  # clockwise, 1 rad/s / 0.111 rpm
+        xm.set("present_velocity", speed_from_rad_s(-1.0, entry("XM430-W350")))
+        assert xm.get("present_velocity") == 0x100000000 - 42  # two's complement, 0.229 rpm
+        xm.set("effort", load_from_effort(0.5, entry("XM430-W350")))
+        assert xm.get("present_current") == 596  # half of the Current Limit, 1193
+        with pytest.raises(DynamixelError, match="no control-table item"):
+            ax.set("present_pwm", 0)
