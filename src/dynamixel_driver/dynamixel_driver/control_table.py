@@ -454,7 +454,10 @@ def _table(doc: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
         if not isinstance(own, list):
             raise DynamixelError(f"{where}: items must be a list")
         return [dict(i) for i in own]
-    text = (_models_dir() / "tables" / f"{base}.yaml").read_text(encoding="utf-8")
+    try:
+        text = (_models_dir() / "tables" / f"{base}.yaml").read_text(encoding="utf-8")
+    except OSError:
+        raise DynamixelError(f"{where}: no shared table {base!r} in models/tables/") from None
     items = [dict(i) for i in yaml.safe_load(text)["items"]]
     if not isinstance(own, Mapping):
         raise DynamixelError(f"{where}: with extends, items maps names to changes (null removes)")

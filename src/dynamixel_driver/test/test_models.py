@@ -399,6 +399,10 @@ def test_a_model_file_is_all_a_new_model_needs() -> None:
         )
     with pytest.raises(DynamixelError, match="not YAML"):
         load_model_file("items: [{name: x,")
+    with pytest.raises(DynamixelError, match="no shared table 'y_series'"):
+        load_model_file(
+            "name: Z\nmodel_number: 1\nprotocol: 2.0\nno_load_rpm: 1\nextends: y_series\n"
+        )
 
 
 def _model_path(name: str) -> str:
