@@ -131,10 +131,11 @@ def test_model_facts() -> None:
 
 
 def test_errors() -> None:
-    with pytest.raises(DynamixelError, match="unknown servo model 'MX-28'"):
-        model_by_name("MX-28")
+    with pytest.raises(DynamixelError, match="unknown servo model 'EX-106'"):
+        model_by_name("EX-106")  # a model without a data file (MX-28 has one now)
     with pytest.raises(DynamixelError, match="has no control-table item 'hardware_error_status'"):
         AX_12A.field("hardware_error_status")
     with pytest.raises(DynamixelError, match="overlap"):
         ServoModel("bad", 1, 1.0, (*AX_12A.fields, Field("x", 31, 2, "RW", "RAM", 0)))
-    assert set(MODELS) == {"AX-12A", "XL-320"}
+    # the set grows with each model file (issue 15): the two first ones stay
+    assert {"AX-12A", "XL-320"} <= set(MODELS)

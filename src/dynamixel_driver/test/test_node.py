@@ -845,3 +845,68 @@ def test_continue_ends_a_hold_after_an_alarm(harness: Harness, emulator: ServoBu
     entry = QUAD.by_joint("fl_lift_joint")
     wait_for(lambda: emulator.servo(6).present_position_ticks == ticks_from_rad(0.8, entry))
     assert emulator.servo(4).torque_limit == 0  # the alarmed servo itself stays shut down
+
+
+def test_port_diagnostics_report_the_cycle_rate(
+    harness: Harness, emulator: ServoBusEmulator
+) -> None:
+    """/diagnostics: the achieved cycle rate beside the bus limit and the latency timer (the
+    emulator's pty has none: no USB serial adapter, so no warning)."""
+    port = f"dynamixel_driver: port {emulator.port_name}"
+
+    def values() -> dict[str, str]:
+        d = harness.diagnostics.get(port)
+        return {kv.key: kv.value for kv in d.values} if d is not None else {}
+
+    wait_for(lambda: values().get("cycle_rate_hz", "unknown") != "unknown", what="cycle rate")
+    v = values()
+    assert 0.0 < float(v["cycle_rate_hz"]) <= float(v["bus_limit_hz"])
+    assert v["latency_timer_ms"].startswith("none")
+    assert harness.diagnostics[port].level == OK
+
+
+def test_a_servo_of_another_model_is_refused_at_start(
+    rclpy_context: Any, spin_in_background: Any, tmp_path: Path
+) -> None:
+    """The quadruped's servo 3 is an XL-320 in the servo map; here it is an XM430-W350 (also
+    Protocol 2.0, so it answers): the port is refused, both models named, no torque on."""
+    chain = [(s.id, "XM430-W350" if s.id == 3 else s.model, s.protocol) for s in QUAD.servos]
+    with ServoBusEmulator(chain, link=tmp_path / "ttyDXL") as em:
+        driver = DynamixelDriverNode(
+            context=rclpy_context,
+            parameter_overrides=config_parameters(
+                port=em.port_name, packet_timeout_ms=PATIENT_TIMEOUT_MS
+            ),
+        )
+        probe = rclpy.create_node("probe", context=rclpy_context)
+        seen: dict[str, Any] = {}
+        logs: list[str] = []
+        probe.create_subscription(
+            DiagnosticArray,
+            "/diagnostics",
+            lambda m: seen.update({s.name: s for s in m.status}),
+            10,
+        )
+        probe.create_subscription(Log, "/rosout", lambda m: logs.append(m.msg), 100)
+        executor = MultiThreadedExecutor(num_threads=2, context=rclpy_context)
+        executor.add_node(driver)
+        executor.add_node(probe)
+        stop = spin_in_background(executor)
+        try:
+            port = f"dynamixel_driver: port {em.port_name}"
+            d = wait_for(
+                lambda: (
+                    (s := seen.get(port)) is not None and "reports XM430-W350" in s.message and s
+                ),
+                what="port refused",
+            )
+            assert d.level == b"\x02"  # ERROR
+            assert "the servo map says XL-320 (model number 350)" in d.message
+            assert "model number 1020" in d.message
+            wait_for(lambda: any("reports XM430-W350" in m for m in logs), what="logged")
+            assert not any(em.servo(s.id).torque_enabled for s in QUAD.servos)
+        finally:
+            stop()
+            driver.shutdown_servos()
+            driver.destroy_node()
+            probe.destroy_node()
