@@ -39,9 +39,11 @@ __all__ = ["JointLog", "QuadrupedTwin", "servo_speed_limit_rad_s"]
 
 
 def servo_speed_limit_rad_s(servo) -> float:
-    """How fast an emulated servo turns (rad/s): Moving Speed if set, else no-load speed."""
+    """How fast an emulated servo turns (rad/s): its speed limit item (Moving Speed, Profile
+    Velocity) if set, else the no-load speed; by role and encoding, for any model."""
     m = servo.model
-    units = servo.get("moving_speed") & 0x3FF
+    f = m.item("speed_limit")
+    units = abs(f.decode(servo.get(f.name)))
     rpm = m.no_load_rpm if units == 0 else min(units * m.rpm_per_speed_unit, m.no_load_rpm)
     return rpm * 2.0 * math.pi / 60.0
 

@@ -350,9 +350,9 @@ class Twin:
         q, v, effort = self._joint_state() if state is None else state
         for k, (servo, entry) in enumerate(zip(self._servos, self.servo_map.servos, strict=True)):
             servo.joint_position_rad = float(q[k])
-            servo.set("present_speed", speed_from_rad_s(float(v[k]), entry))
+            servo.set("present_velocity", speed_from_rad_s(float(v[k]), entry))  # by role
             fraction = 0.0 if effort is None else float(np.clip(effort[k], -1.0, 1.0))
-            servo.set("present_load", load_from_effort(fraction, entry))
+            servo.set("effort", load_from_effort(fraction, entry))
 
     def _update_truth(self) -> None:
         self.truth, self._markers = self._true_pose()
@@ -494,8 +494,8 @@ class BusCycleWatch:
     ``on_access``, on the emulator's thread."""
 
     def __init__(self, servos: list[EmulatedServo]) -> None:
-        def span(s: EmulatedServo, name: str) -> tuple[int, int]:
-            f = s.model.field(name)
+        def span(s: EmulatedServo, role: str) -> tuple[int, int]:
+            f = s.model.item(role)  # by role: the model's own address and size
             return f.address, f.address + f.size
 
         self._present = {s.id: span(s, "present_position") for s in servos}
