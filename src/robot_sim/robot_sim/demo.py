@@ -144,7 +144,7 @@ def run_snake_trials(
                         f"{counts['/mocap/snake16/pose']} mocap poses"
                     )
                 stats = twin.stats()
-                info["wall_time_s"] = round(time.monotonic() - t_wall, 1)
+                info["trials_wall_s"] = round(time.monotonic() - t_wall, 1)
                 info["simulated_s"] = round(stats["clock_s"], 3)
                 info["lockstep_grace_steps"] = stats["lockstep_grace_steps"]
                 for part, seconds in stats["lockstep_wall_s"].items():  # where the time went

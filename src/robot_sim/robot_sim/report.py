@@ -364,9 +364,9 @@ def run_metadata(run: dict | None = None) -> dict:
         "wall_time_s": None if wall is None else round(wall, 1),
         "load_avg_1_5_15": load,
     }
-    for key, value in (run or {}).items():
+    for key, value in (run or {}).items():  # the report's own fields above take precedence
         if key != "trials" and not isinstance(value, list | tuple):
-            meta[key] = value
+            meta.setdefault(key, value)
     return meta
 
 
