@@ -195,16 +195,16 @@ def test_natnet_frames_carry_the_simulated_clock(host: Host) -> None:
         assert abs(mid_ns - arrival) <= 1000  # exposed at its simulated instant
 
 
-@pytest.mark.parametrize("msgtype", ["sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry"])
+@pytest.mark.parametrize("msgtype", ["sensor_msgs/msg/JointState", "geometry_msgs/msg/PoseStamped"])
 def test_header_stamp_of_serialized_messages(msgtype: str) -> None:
     """The trial runner's bag window reads ``header.stamp`` from the CDR bytes that rclpy's
     serializer writes (what a raw subscription hands over)."""
     from rclpy.serialization import serialize_message
-    from rosidl_runtime_py.utilities import get_message
 
+    from mocap_bridge.ros_recording import message_class
     from robot_sim.ros_trials import header_stamp_ns
 
-    msg = get_message(msgtype)()
+    msg = message_class(msgtype)()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 1234, 567_890_123
     msg.header.frame_id = "x" * 7
     assert header_stamp_ns(serialize_message(msg)) == 1234 * 1_000_000_000 + 567_890_123
