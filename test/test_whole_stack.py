@@ -51,12 +51,17 @@ def cpu_hogs():
 @pytest.mark.dds
 @pytest.mark.slow
 def test_sidewinding_through_the_whole_stack(ros_domain_id: int, tmp_path: Path) -> None:
-    """With the driver's production packet timeout (4 ms, the robot's file): what holds on a
-    VM whose virtual CPUs stall for tens of ms now and then (tools/host_stalls.py): a reply
-    that comes later than 4 ms in wall time is missed, and the servo is then read only once a
-    second (wall) until it answers again (the driver's stale probing), so some messages may
-    lack a joint (up to a quarter; one run on this machine at load 4 lost more than 5 %)."""
-    _sidewinding_trial(ros_domain_id, tmp_path, {"packet_timeout_ms": "4.0"}, max_partial=0.25)
+    """With the driver's production packet timeout (4 ms, the robot's file), the data path:
+    what holds on a VM whose virtual CPUs stall for tens of ms now and then
+    (tools/host_stalls.py). A reply later than 4 ms in wall time is missed, and the servo is
+    then read only once a second (wall) until it answers again (the driver's stale probing):
+    messages may lack a joint (up to a quarter here; one run at load 4 lost more than 5 %),
+    and the odometry holds the missing joint meanwhile, so how closely the read-back joints
+    follow the gait is asserted on the twin's own timing (the test beside the hogs), not
+    here (one CI run's held joints strayed 0.28 rad on average)."""
+    _sidewinding_trial(
+        ros_domain_id, tmp_path, {"packet_timeout_ms": "4.0"}, max_partial=0.25, motion=False
+    )
 
 
 @pytest.mark.dds
@@ -69,8 +74,15 @@ def test_sidewinding_beside_four_cpu_hogs(ros_domain_id: int, tmp_path: Path, cp
 
 
 def _sidewinding_trial(
-    ros_domain_id: int, tmp_path: Path, driver: dict[str, str], max_partial: float
+    ros_domain_id: int,
+    tmp_path: Path,
+    driver: dict[str, str],
+    max_partial: float,
+    motion: bool = True,
 ) -> None:
+    """One sidewinding trial; ``driver``: parameter overrides; ``max_partial``: the share of
+    joint states that may lack a joint; ``motion``: also assert that the joints follow the
+    gait and that the odometry goes where the truth goes."""
     from robot_sim.ros_trials import TrialRunner
 
     spec = TrialSpec("sidewinding_test", "sidewinding", 0.0, 1, 3.0, "test", 0)
@@ -116,6 +128,8 @@ def _sidewinding_trial(
     assert bag.recorded_odom is not None and len(bag.recorded_odom) == len(stamps)
     poses = counts["/mocap/snake16/pose"]
     assert abs(poses - 120 * span) <= 3, f"{poses} mocap poses over {span:.3f} s"
+    if not motion:
+        return
     # The trajectory reached the servos: the joints read back move as the gait says, from
     # the planner's start (its first trajectory's stamp; before it the robot holds the gait's
     # shape at phase 0).

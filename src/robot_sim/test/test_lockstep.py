@@ -178,10 +178,11 @@ def test_natnet_frames_carry_the_simulated_clock(host: Host) -> None:
         host.wait_clock(k)
         host.read_all()
     host.wait_clock(12)  # 0.3 s of simulated time (the next step may already be under way)
+    # (the first step's physics may have run before the capture was in place: from 0.1 s on)
     frames = [parse_frame(split_packet(p)[1], twin.natnet.version) for p in sent]
-    frames = [f for f in frames if f.timestamp <= 0.3 + 1e-9]
+    frames = [f for f in frames if 0.1 < f.timestamp <= 0.3 + 1e-9]
     stamps = np.array([f.timestamp for f in frames])
-    assert abs(len(frames) - 0.3 * 120) <= 1  # 120 Hz
+    assert abs(len(frames) - 0.2 * 120) <= 1  # 120 Hz
     assert np.all(np.diff(stamps) > 0)
     assert np.all(np.abs(np.diff(stamps) - 1 / 120) <= 0.005 + 1e-9)  # 5 ms physics ticks
     freq = twin.natnet.clock_frequency_hz
