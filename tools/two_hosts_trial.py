@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 from dataclasses import asdict
@@ -124,27 +123,17 @@ def _trial(args: argparse.Namespace) -> int:
     class HostedTwin(TwinProcess):
         """The twin on another host: the same JSON-line server, started there."""
 
-        def start(self) -> HostedTwin:
-            cmd = [sys.executable, "-m", "robot_sim.twin_process"]
-            if args.twin_netns:
-                cmd = ["ip", "netns", "exec", args.twin_netns, sys.executable, __file__, "twin"]
-                cmd += ["--natnet-address", args.natnet_address]
-            cmd += ["--serve", json.dumps(asdict(self.config))]
-            log = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL  # noqa: SIM115
-            self._proc = subprocess.Popen(
-                cmd,
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=log,
-                text=True,
-                bufsize=1,
-            )
-            status, value = self._read(self.start_timeout_s, "start")
-            if status != "ready":
-                self.stop()
-                raise RuntimeError(f"the twin failed to start: {value}")
-            self.port_name = value
-            return self
+        def command(self) -> list[str]:
+            if not args.twin_netns:
+                return super().command()
+            cmd = ["ip", "netns", "exec", args.twin_netns, sys.executable, __file__, "twin"]
+            return [
+                *cmd,
+                "--natnet-address",
+                args.natnet_address,
+                "--serve",
+                json.dumps(asdict(self.config)),
+            ]
 
     spec = TrialSpec(args.name, "sidewinding", 0.0, 1, args.duration, "test", 0)
     names = actuated_joint_names("snake16")

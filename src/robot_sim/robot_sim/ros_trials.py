@@ -142,12 +142,13 @@ class TrialRunner:
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.counts[topic] += 1
+        stamp = header_stamp_ns(data)
         if topic == "/joint_states":
-            self._last_joint_state_ns = max(self._last_joint_state_ns, header_stamp_ns(data) or 0)
+            self._last_joint_state_ns = max(self._last_joint_state_ns, stamp or 0)
         if self._recorder is None:
             return
         if self._window is not None:
-            stamp, (lo, hi) = header_stamp_ns(data), self._window
+            lo, hi = self._window
             if stamp is None or stamp < lo or (hi is not None and stamp > hi):
                 return
         self._recorder.write(topic, data, self._clock.now().nanoseconds)  # at its receive

@@ -333,16 +333,19 @@ class Twin:
         goals = self.servo_goals()
         tick_ns = round(self.control_dt * 1e9)
         frame_ns = round(1e9 / self.config.natnet_rate_hz)
+        truth_now = False
         for _ in range(ticks):
             self._step_physics(goals)
             self.clock_ns += tick_ns
-            if self.clock_ns >= self._next_frame_ns and self._natnet_started:
+            truth_now = self.clock_ns >= self._next_frame_ns and self._natnet_started
+            if truth_now:
                 self._update_truth()
                 self._publish_truth()
                 self.natnet.stream_frame()
                 self._next_frame_ns = max(self._next_frame_ns + frame_ns, self.clock_ns)
-        self._update_truth()
-        self._publish_truth()
+        if not truth_now:  # the step's end (for `truth`), unless its last tick just did it
+            self._update_truth()
+            self._publish_truth()
         q, v, effort = self._joint_state()
         return q.copy(), v.copy(), None if effort is None else effort.copy()
 

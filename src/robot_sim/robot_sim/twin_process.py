@@ -158,17 +158,21 @@ class TwinProcess:
         self._proc: subprocess.Popen | None = None
         self.port_name: str | None = None
 
+    def command(self) -> list[str]:
+        """The child's command line (a subclass may start the same server elsewhere)."""
+        return [
+            *self.command_prefix,
+            sys.executable,
+            "-m",
+            "robot_sim.twin_process",
+            "--serve",
+            json.dumps(asdict(self.config)),
+        ]
+
     def start(self) -> TwinProcess:
         log = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL  # noqa: SIM115
         self._proc = subprocess.Popen(
-            [
-                *self.command_prefix,
-                sys.executable,
-                "-m",
-                "robot_sim.twin_process",
-                "--serve",
-                json.dumps(asdict(self.config)),
-            ],
+            self.command(),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=log,
