@@ -127,7 +127,10 @@ def _sidewinding_trial(
         assert np.all(np.diff(stamps) == 25_000_000), np.unique(np.diff(stamps))
     assert bag.recorded_odom is not None and len(bag.recorded_odom) == len(stamps)
     poses = counts["/mocap/snake16/pose"]
-    assert abs(poses - 120 * span) <= 3, f"{poses} mocap poses over {span:.3f} s"
+    if max_partial == 0.0:  # the joint states span the bag's window: so do the poses
+        assert abs(poses - 120 * span) <= 3, f"{poses} mocap poses over {span:.3f} s"
+    else:  # joint states dropped at the window's ends shorten the span, not the poses
+        assert poses >= 120 * span - 3, f"{poses} mocap poses over {span:.3f} s"
     if not motion:
         return
     # The trajectory reached the servos: the joints read back move as the gait says, from
