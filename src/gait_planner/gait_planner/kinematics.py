@@ -107,6 +107,8 @@ class PlanarRobot:
                 chain.append(by_child[cur])
                 cur = by_child[cur].parent
             self._chain[link] = chain[::-1]
+        # Joints parents first: one pass of it gives every link's pose (link_poses).
+        self._tree_order = sorted(self.joints, key=lambda j: len(self._chain[j.child]))
         for e in self.elements:
             if e.link not in self._chain:
                 raise KinematicsError(f"contact element {e.name!r} sits on unknown link {e.link!r}")
@@ -136,6 +138,24 @@ class PlanarRobot:
         """Per contact element, the index of the lift joint gating its contact (-1: none)."""
         return list(self._gates)
 
+    def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Every link's pose in the root frame, each (B, 3), for joint vectors ``q`` (B, n).
+
+        One pass down the tree, each joint composed once: the same operations, in the same
+        order, as :meth:`link_pose` walking each link's chain from the root (so bit-identical
+        to it), without walking the shared part of the chains again for every link."""
+        q = np.atleast_2d(q)
+        poses = {self.root: np.zeros((len(q), 3))}
+        for j in self._tree_order:
+            pose = se2.compose(poses[j.parent], np.asarray(j.origin))
+            if j.sign != 0.0:
+                angle = j.sign * q[:, self._index[j.name]] if j.actuated else 0.0
+                pose = se2.compose(
+                    pose, np.stack([0 * pose[:, 0], 0 * pose[:, 0], angle + 0 * pose[:, 0]], -1)
+                )
+            poses[j.child] = pose
+        return poses
+
     def link_pose(self, link: str, q: np.ndarray) -> np.ndarray:
         """Pose of ``link`` in the root frame, shape (B, 3), for joint vectors ``q`` (B, n)."""
         q = np.atleast_2d(q)
@@ -155,12 +175,11 @@ class PlanarRobot:
 
     def element_poses(self, q: np.ndarray) -> np.ndarray:
         """Element centres in the body frame, shape (B, E, 3)."""
-        body_inv = se2.inverse(self.body_pose(q))
-        out = [
-            se2.compose(body_inv, se2.compose(self.link_pose(e.link, q), np.asarray(e.offset)))
-            for e in self.elements
-        ]
-        return np.stack(out, axis=1)
+        links = self.link_poses(q)
+        body = se2.compose(links[self.body_link], np.asarray(self.body_offset))
+        on_links = np.stack([links[e.link] for e in self.elements], axis=1)  # (B, E, 3)
+        offsets = np.array([e.offset for e in self.elements], float)  # (E, 3)
+        return se2.compose(se2.inverse(body)[:, None, :], se2.compose(on_links, offsets))
 
     def contact(self, q: np.ndarray) -> np.ndarray:
         """Which elements touch the ground, shape (B, E): lift joint at or below the threshold."""
@@ -196,16 +215,23 @@ class PlanarRobot:
         """
         q = np.atleast_2d(np.asarray(q, float))
         b, n = q.shape
-        pts, ang = self._piece_poses(q)
+        planar = self.planar_indices
+        # The shapes and their +/- h neighbours of every planar joint in one batch: the
+        # kinematics is Python over links, vectorised over the batch, so one call of 2K + 1
+        # times the rows costs about what one of the rows costs.
+        dq = np.zeros((len(planar), n))
+        dq[np.arange(len(planar)), planar] = h
+        batch = np.concatenate([q[None], q[None] + dq[:, None], q[None] - dq[:, None]])
+        pts_all, ang_all = self._piece_poses(batch.reshape(-1, n))
+        pts_all = pts_all.reshape(2 * len(planar) + 1, b, *pts_all.shape[1:])
+        ang_all = ang_all.reshape(2 * len(planar) + 1, b, *ang_all.shape[1:])
+        pts, ang = pts_all[0], ang_all[0]
         jp = np.zeros((*pts.shape, n))
         ja = np.zeros((*ang.shape, n))
-        for k in self.planar_indices:
-            dq = np.zeros(n)
-            dq[k] = h
-            p1, a1 = self._piece_poses(q + dq)
-            p0, a0 = self._piece_poses(q - dq)
-            jp[..., k] = (p1 - p0) / (2 * h)
-            ja[..., k] = (a1 - a0) / (2 * h)
+        for i, k in enumerate(planar):
+            plus, minus = 1 + i, 1 + len(planar) + i
+            jp[..., k] = (pts_all[plus] - pts_all[minus]) / (2 * h)
+            ja[..., k] = (ang_all[plus] - ang_all[minus]) / (2 * h)
         c = (
             self.contact(q)
             if contact is None
