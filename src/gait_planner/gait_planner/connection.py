@@ -63,9 +63,9 @@ class RFTModel:
         px, py = g.points[..., 0], g.points[..., 1]
         g0 = np.stack([c, s, -c * py + s * px], -1)
         g1 = np.stack([-s, c, s * py + c * px], -1)
-        vw = np.einsum("bpin,bn->bpi", g.jac_points, qdot)
+        vw = np.matmul(g.jac_points, qdot[:, None, :, None])[..., 0]
         u = np.stack([c * vw[..., 0] + s * vw[..., 1], -s * vw[..., 0] + c * vw[..., 1]], -1)
-        w_shape = np.einsum("bpn,bn->bp", g.jac_angles, qdot)
+        w_shape = _apply(g.jac_angles, qdot)
         return g0, g1, u, w_shape
 
     @staticmethod
@@ -97,9 +97,7 @@ class RFTModel:
         # Linear (viscous-like) system with the law's coefficients: exact for the viscous law,
         # the starting point for the granular one.
         M = self._outer_sum(kx, g0, g0) + self._outer_sum(ky, g1, g1)
-        rhs = np.einsum("bpi,bp->bi", g0, kx * u[..., 0]) + np.einsum(
-            "bpi,bp->bi", g1, ky * u[..., 1]
-        )
+        rhs = _weighted_sum(g0, kx * u[..., 0]) + _weighted_sum(g1, ky * u[..., 1])
         M[:, 2, 2] += kr.sum(1)
         rhs[:, 2] += (kr * w_shape).sum(1)
         M += 1e-12 * np.eye(3)
@@ -114,6 +112,8 @@ class RFTModel:
         Its gradient is minus the net wrench, so the minimum is the force balance; it is convex,
         so damped Newton steps (Armijo backtracking) converge from any start. The smoothing is
         reduced in steps (continuation) down to ``eps_rel`` times the typical piece speed.
+        The backtracking evaluates only the shapes whose step is not yet accepted: in a batch
+        of a design's thousands of shapes a few need halvings where most take the full step.
         """
         active = (kx > 0).sum(1)
         typical = np.sqrt(np.sum((kx > 0)[..., None] * u * u, axis=(1, 2)) / np.maximum(active, 1))
@@ -121,10 +121,11 @@ class RFTModel:
         kx2, ky2 = kx * kx, ky * ky
         kmean = np.sqrt((kx2 + ky2).sum(1, keepdims=True) / np.maximum(active, 1)[:, None])
 
-        def evaluate(x, eps):
-            v0 = np.einsum("bpi,bi->bp", g0, x) + u[..., 0]
-            v1 = np.einsum("bpi,bi->bp", g1, x) + u[..., 1]
-            phi = np.sqrt(kx2 * v0 * v0 + ky2 * v1 * v1 + eps * eps)
+        def evaluate(x, eps, rows=slice(None)):
+            """Piece speeds (B, P) in their frames and smoothed dissipations, for ``rows``."""
+            v0 = _apply(g0[rows], x) + u[rows, :, 0]
+            v1 = _apply(g1[rows], x) + u[rows, :, 1]
+            phi = np.sqrt(kx2[rows] * v0 * v0 + ky2[rows] * v1 * v1 + eps * eps)
             return v0, v1, phi
 
         for eps_factor in (0.1, 0.01, 1e-3, self.eps_rel):
@@ -132,7 +133,7 @@ class RFTModel:
             for _ in range(5):
                 v0, v1, phi = evaluate(xi, eps)
                 f0, f1 = kx2 * v0 / phi, ky2 * v1 / phi  # minus the force
-                grad = np.einsum("bpi,bp->bi", g0, f0) + np.einsum("bpi,bp->bi", g1, f1)
+                grad = _weighted_sum(g0, f0) + _weighted_sum(g1, f1)
                 a = g0 * f0[..., None] + g1 * f1[..., None]
                 inv = 1.0 / phi
                 H = (
@@ -142,15 +143,17 @@ class RFTModel:
                 ) + 1e-12 * np.eye(3)
                 step = -np.linalg.solve(H, grad[..., None])[..., 0]
                 D0 = phi.sum(1)
-                slope = np.einsum("bi,bi->b", grad, step)
+                slope = (grad * step).sum(1)
                 t = np.ones(len(xi))
+                todo = np.arange(len(xi))  # shapes whose step is not accepted yet
                 for _ in range(12):  # Armijo backtracking on the dissipation
-                    D1 = evaluate(xi + t[:, None] * step, eps)[2].sum(1)
-                    bad = D0 + 1e-4 * t * slope < D1
-                    if not bad.any():
+                    trial = xi[todo] + t[todo, None] * step[todo]
+                    D1 = evaluate(trial, eps[todo], todo)[2].sum(1)
+                    todo = todo[D0[todo] + 1e-4 * t[todo] * slope[todo] < D1]
+                    if not todo.size:
                         break
-                    t = np.where(bad, t * 0.5, t)
-                t = np.where(bad, 0.0, t)
+                    t[todo] *= 0.5
+                t[todo] = 0.0
                 xi = xi + t[:, None] * step
         return xi
 
@@ -192,3 +195,15 @@ class RFTModel:
         )
         xi = self.body_velocity(np.repeat(q, m_cols, 0), d.reshape(b * m_cols, n), geometry=rep)
         return xi.reshape(b, m_cols, 3).transpose(0, 2, 1)
+
+
+# Batched contractions as matmul: numpy's einsum loops these small inner dimensions in C
+# without BLAS, 1.5 to 2 times slower here (the design spends most of its time in them).
+def _apply(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``sum_i rows[b, p, i] x[b, i]``: (B, P, k), (B, k) -> (B, P)."""
+    return np.matmul(rows, x[..., None])[..., 0]
+
+
+def _weighted_sum(rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``sum_p w[b, p] rows[b, p, i]``: (B, P, k), (B, P) -> (B, k)."""
+    return np.matmul(w[:, None, :], rows)[:, 0]
