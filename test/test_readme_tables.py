@@ -28,6 +28,7 @@ EXPECTED_BLOCKS = {
     ("results/demo/report.json", "quadruped"),
     ("results/demo/report.json", "quadruped_failure"),
     ("results/bench/report.json", "bench"),
+    ("results/demo/report.json", "demo_speed"),
 }
 
 
@@ -217,6 +218,19 @@ def test_the_failure_table_shows_each_window_and_its_own_run() -> None:
     del report["quadruped_failure"]["windows"]["after_redesign"]
     with pytest.raises(readme_tables.TableError, match="no quadruped_failure windows"):
         readme_tables.quadruped_failure(report, "r.json")
+
+
+def test_the_speed_table_shows_each_stage_and_needs_the_entry() -> None:
+    speed = {
+        "snake trials": {"simulated_s": 207.375, "wall_s": 161.1, "x_real_time": 1.2873},
+        "all of them": {"simulated_s": 260.0, "wall_s": 250.0, "x_real_time": 1.04},
+    }
+    out = readme_tables.demo_speed(_report() | {"speed": speed}, "r.json")
+    assert "written by `make demo`), run: `commit` abc123" in out
+    assert "| snake trials | 207.4 s | 161.1 s | 1.29x |" in out
+    assert "| all of them | 260.0 s | 250.0 s | 1.04x |" in out
+    with pytest.raises(readme_tables.TableError, match="no speed entry"):
+        readme_tables.demo_speed(_report(), "r.json")
 
 
 def test_a_report_without_run_metadata_says_so() -> None:

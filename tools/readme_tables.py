@@ -36,6 +36,8 @@ Tables:
   each emulated USB latency timer, per robot and servo map (the benchmark entry whose
   ``values`` hold ``rows``, written by ``bench_control_cycle.py``).
 
+- ``demo_speed``: per stage of the demo on a twin, its simulated and wall seconds and how
+  much faster than real time it ran (``speed``, written by ``robot_sim.demo``).
 - ``snake_failure``: a failed snake module held, the old gait and the best of the serpenoid
   family per joint (``results/snake_failure/report.json``, ``python -m robot_sim.snake_failure``).
 
@@ -292,6 +294,25 @@ def bench(report: dict, source: str) -> str:
     return "\n".join(lines)
 
 
+def demo_speed(report: dict, source: str) -> str:
+    """Per stage on a twin: simulated and wall seconds, how much faster than real time."""
+    rows = report.get("speed") or {}
+    if not rows:
+        raise TableError(f"{source}: no speed entry")
+    lines = [
+        run_line(report, source, "make demo"),
+        "",
+        "| stage | simulated | wall time | speed |",
+        "|---|---|---|---|",
+    ]
+    for stage, row in rows.items():
+        lines.append(
+            f"| {stage} | {_num(row.get('simulated_s'), 1, ' s')} | "
+            f"{_num(row.get('wall_s'), 1, ' s')} | {_num(row.get('x_real_time'), 2, 'x')} |"
+        )
+    return "\n".join(lines)
+
+
 def snake_failure(report: dict, source: str) -> str:
     """A failed snake module held: the old gait and the family's best, per joint and gait."""
     gaits = report.get("gaits") or {}
@@ -370,6 +391,7 @@ TABLES: dict[str, Callable[[dict, str], str]] = {
     "bench": bench,
     "driver_latency": driver_latency,
     "snake_failure": snake_failure,
+    "demo_speed": demo_speed,
 }
 #: the Markdown files with generated blocks (the default of ``--write`` / ``--check``)
 MARKDOWN = [

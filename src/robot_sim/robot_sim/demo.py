@@ -216,6 +216,45 @@ def record_fixture(path: Path, say: Progress, clock: dict | None = None) -> int:
     return 0
 
 
+#: the demo's stages run on a twin: report key, and where its simulated and wall seconds are
+SPEED_STAGES = {
+    "snake trials": ("run", ("simulated_s",), ("trials_wall_s",)),
+    "quadruped trials": ("quadruped_trials", ("twin", "clock_s"), ("wall_time_s",)),
+    "quadruped, X-series servo map": (
+        "quadruped_trials_servo_map",
+        ("twin", "clock_s"),
+        ("wall_time_s",),
+    ),
+    "quadruped failure trial": ("quadruped_failure", ("twin", "clock_s"), ("wall_time_s",)),
+}
+
+
+def demo_speed(results: dict) -> dict[str, dict[str, float]]:
+    """How much faster than real time each stage on a twin ran: its simulated seconds (the
+    twin's lockstep clock) against its wall seconds (the quadruped's with its stack's start),
+    and of all of them together; a stage that did not run is left out."""
+    rows: dict[str, dict[str, float]] = {}
+    for stage, (key, sim_path, wall_path) in SPEED_STAGES.items():
+        entry = results.get(key)
+        if not isinstance(entry, dict):
+            continue
+        sim, wall = entry, entry
+        for part in sim_path:
+            sim = sim.get(part, {}) if isinstance(sim, dict) else {}
+        for part in wall_path:
+            wall = wall.get(part, {}) if isinstance(wall, dict) else {}
+        if isinstance(sim, int | float) and isinstance(wall, int | float) and wall > 0:
+            rows[stage] = {"simulated_s": float(sim), "wall_s": float(wall)}
+    if rows:
+        rows["all of them"] = {
+            "simulated_s": sum(r["simulated_s"] for r in rows.values()),
+            "wall_s": sum(r["wall_s"] for r in rows.values()),
+        }
+    for r in rows.values():
+        r["x_real_time"] = r["simulated_s"] / r["wall_s"]
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("results/demo"))
@@ -345,8 +384,14 @@ def main(argv: list[str] | None = None) -> int:
         if design is not None and design.poll() is None:
             design.kill()
             design.wait()
+    results["speed"] = demo_speed(results)
     report = write_report(results, out)
     say(f"report: {report} (and {out / 'report.json'})")
+    for stage, row in results["speed"].items():
+        print(
+            f"speed: {stage}: {row['simulated_s']:.1f} s simulated in {row['wall_s']:.1f} s of "
+            f"wall time, {row['x_real_time']:.2f}x real time"
+        )
     summary = results.get("odometry", {}).get("summary_lines", [])
     for line in summary:
         print(line)
