@@ -38,7 +38,7 @@ from gait_planner.serpenoid import joint_angles
 from robot_sim.errors import SimError
 from robot_sim.offline_trials import GAITS, TrialSpec, trial_plan
 from robot_sim.quadruped_odometry import score_quadruped_odometry
-from robot_sim.report import score_snake_trials, write_report
+from robot_sim.report import cpu_share, cpu_times, score_snake_trials, write_report
 from robot_sim.stack import Stack, snake_stack
 from robot_sim.twin import TwinConfig
 from robot_sim.twin_process import TwinProcess
@@ -299,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         help="record one short sidewinding trial to BAG and stop (the test/ replay fixture)",
     )
     args = parser.parse_args(argv)
+    cpu_at_start = cpu_times()
     say = Progress()
     clock = {"clock": "wall", "real_time_factor": 1.0} if args.wall_clock else {}
     if args.real_time and not args.wall_clock:
@@ -385,6 +386,7 @@ def main(argv: list[str] | None = None) -> int:
             design.kill()
             design.wait()
     results["speed"] = demo_speed(results)
+    results.setdefault("run", {}).update(cpu_share(cpu_at_start, cpu_times()))
     report = write_report(results, out)
     say(f"report: {report} (and {out / 'report.json'})")
     for stage, row in results["speed"].items():

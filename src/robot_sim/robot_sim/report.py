@@ -484,6 +484,35 @@ def _process_wall_time_s() -> float | None:
         return None
 
 
+def cpu_times() -> list[int] | None:
+    """The machine's CPU time so far, all CPUs together, in clock ticks: user, nice, system,
+    idle, iowait, irq, softirq, steal (the first line of ``/proc/stat``, proc(5)); None where
+    there is no ``/proc``."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+        return [int(v) for v in fields[1:9]]
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def cpu_share(start: list[int] | None, end: list[int] | None) -> dict:
+    """What the machine's CPUs did between two :func:`cpu_times`: ``cpu_busy_pct`` (running
+    code: user, nice, system, irq, softirq) and ``cpu_steal_pct`` (wanting to run while the
+    hypervisor ran other guests), in % of all CPUs' time; the context of a run's wall time.
+    Empty without both samples."""
+    if start is None or end is None:
+        return {}
+    d = [b - a for a, b in zip(start, end, strict=True)]
+    total = sum(d)
+    if total <= 0:
+        return {}
+    not_running = d[3] + d[4] + d[7]  # idle, iowait, steal
+    return {
+        "cpu_busy_pct": round(100.0 * (total - not_running) / total, 1),
+        "cpu_steal_pct": round(100.0 * d[7] / total, 1),
+    }
+
+
 def run_metadata(run: dict | None = None) -> dict:
     """The run a report comes from: ``commit`` (``git rev-parse HEAD``, "unknown" outside
     git), ``dirty`` (tracked files outside ``results/`` differ from it), ``date`` (UTC, when

@@ -12,7 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from robot_sim.report import PAPER_TABLE3, paper_table3_row, run_metadata, write_report
+from robot_sim.report import (
+    PAPER_TABLE3,
+    cpu_share,
+    cpu_times,
+    paper_table3_row,
+    run_metadata,
+    write_report,
+)
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -98,3 +105,15 @@ def test_the_headline_table_has_the_imu_columns_when_the_bags_had_an_imu(tmp_pat
     assert cells[names.index("improved r %")] == "17.0"
     without = markdown({**row, "improved": row})
     assert "with IMU" not in without
+
+
+def test_cpu_share_is_busy_and_steal_time_in_percent_of_all_cpus() -> None:
+    # user nice system idle iowait irq softirq steal, in ticks
+    start = [100, 0, 20, 500, 10, 0, 0, 5]
+    end = [250, 0, 50, 560, 20, 0, 0, 25]  # 180 busy (150 + 30), 70 idle or iowait, 20 steal
+    assert cpu_share(start, end) == {"cpu_busy_pct": 66.7, "cpu_steal_pct": 7.4}
+    assert cpu_share(None, end) == {} and cpu_share(start, start) == {}
+    now = cpu_times()
+    if now is not None:  # Linux: eight counters that only grow
+        assert len(now) == 8 and all(v >= 0 for v in now)
+        assert all(b >= a for a, b in zip(now, cpu_times(), strict=True))
