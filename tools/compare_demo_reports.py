@@ -4,8 +4,9 @@
     python tools/compare_demo_reports.py results/demo/report.json /tmp/run2/report.json
 
 Prints every result figure the README's tables show (the snake's held-out odometry errors,
-paper's model, improved and improved with the IMU, and the quadruped's displacement per cycle
-through the stack) from both reports, their difference, and the largest difference of each
+paper's model, improved and improved with the IMU; the quadruped's displacement per cycle
+through the stack, on the servo map variant and in each window of the failure trial; the
+quadruped's held-out odometry errors) from both reports, their difference, and the largest difference of each
 kind; then the runs' metadata (wall time, load, lockstep steps without the driver). Exit 0,
 or 2 if a report cannot be read. Standard library only (runs from a clean clone).
 """
@@ -31,10 +32,21 @@ def figures(report: dict) -> dict[str, float]:
             for key in ERRORS:
                 if isinstance(values.get(key), (int, float)):
                     out[f"snake {gait} {model} {key}"] = float(values[key])
-    for gait, row in report.get("quadruped_trials", {}).get("gaits", {}).items():
+    for key, label in (("quadruped_trials", ""), ("quadruped_trials_servo_map", " servo map")):
+        for gait, row in report.get(key, {}).get("gaits", {}).items():
+            value = row.get("displacement_per_cycle_m")
+            if isinstance(value, (int, float)):
+                out[f"quadruped {gait}{label} cm/cycle"] = 100.0 * float(value)
+    for window, row in report.get("quadruped_failure", {}).get("windows", {}).items():
         value = row.get("displacement_per_cycle_m")
         if isinstance(value, (int, float)):
-            out[f"quadruped {gait} cm/cycle"] = 100.0 * float(value)
+            out[f"quadruped failure {window} cm/cycle"] = 100.0 * float(value)
+    for gait, row in report.get("quadruped_odometry", {}).get("held_out", {}).items():
+        for model in ("paper", "improved"):
+            values = row.get(model) or {}
+            for key in ERRORS:
+                if isinstance(values.get(key), (int, float)):
+                    out[f"quadruped {gait} odometry {model} {key}"] = float(values[key])
     return out
 
 
@@ -64,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     for label, r in (("A", a), ("B", b)):
         run = r.get("run", {})
         keys = ("commit", "date", "wall_time_s", "load_avg_1_5_15", "clock", "pacing")
-        keys += ("simulated_s", "lockstep_grace_steps")
+        keys += ("simulated_s", "lockstep_grace_steps", "cpu_busy_pct", "cpu_steal_pct")
         print(f"{label}: " + ", ".join(f"{k} {run.get(k)}" for k in keys if k in run))
     return 0
 

@@ -74,13 +74,13 @@ class QuadrupedTwin(Twin):
     sim : QuadrupedRFTSimulation, optional (granular, loosely packed poppy seeds)
     servo_map : ServoMap, optional (the description's for ``config.robot``)
     control_dt : tick of the loop (s); 0.02 s matches the driver's 50 Hz control rate.
-        One RFT force balance per tick (about 8 ms on this machine).
+        One RFT force balance per tick (its cost: ``bench_quadruped_twin.py``).
     record : keep a :class:`JointLog` of every tick (:attr:`log`), for checks.
     """
 
     label = "quadruped twin"
-    # One RFT force balance is ~8 ms of mostly Python (the planar kinematics) holding the
-    # interpreter lock; with Python's 5 ms switch interval the bus emulator's thread would
+    # One RFT force balance is milliseconds of mostly Python (the kinematics, the Newton
+    # steps) holding the interpreter lock; with Python's 5 ms switch interval the bus emulator's thread would
     # answer the driver late (its packet timeout is 4 ms) and servos would drop out of the
     # feedback. 0.1 ms lets the emulator in more often while the physics computes (it
     # reduces the misses, it does not remove them; see the README).
