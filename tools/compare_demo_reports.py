@@ -6,9 +6,10 @@
 Prints every result figure the README's tables show (the snake's held-out odometry errors,
 paper's model, improved and improved with the IMU; the quadruped's displacement per cycle
 through the stack, on the servo map variant and in each window of the failure trial; the
-quadruped's held-out odometry errors) from both reports, their difference, and the largest difference of each
-kind; then the runs' metadata (wall time, load, lockstep steps without the driver). Exit 0,
-or 2 if a report cannot be read. Standard library only (runs from a clean clone).
+quadruped's held-out odometry errors) from both reports, their difference, and the largest
+difference of each kind; then the runs' metadata (wall time, load, lockstep steps without
+the driver, CPU share). Exit 0, or 2 if a report cannot be read. Standard library only
+(runs from a clean clone).
 """
 
 from __future__ import annotations

@@ -80,10 +80,10 @@ class QuadrupedTwin(Twin):
 
     label = "quadruped twin"
     # One RFT force balance is milliseconds of mostly Python (the kinematics, the Newton
-    # steps) holding the interpreter lock; with Python's 5 ms switch interval the bus emulator's thread would
-    # answer the driver late (its packet timeout is 4 ms) and servos would drop out of the
-    # feedback. 0.1 ms lets the emulator in more often while the physics computes (it
-    # reduces the misses, it does not remove them; see the README).
+    # steps) holding the interpreter lock; with Python's 5 ms switch interval the bus
+    # emulator's thread would answer the driver late (its packet timeout is 4 ms) and servos
+    # would drop out of the feedback. 0.1 ms lets the emulator in more often while the
+    # physics computes (it reduces the misses, it does not remove them; see the README).
     switch_interval_s = 1e-4
 
     def __init__(
