@@ -20,6 +20,7 @@ from virtual_chassis_odom import (
     read_trial,
     write_trial_bag,
 )
+from virtual_chassis_odom.bags import raw_messages
 from virtual_chassis_odom.cli import main
 from virtual_chassis_odom.synthetic import sidewinding, slithering
 
@@ -53,6 +54,13 @@ def test_read_trial_round_trip(tmp_path) -> None:
     np.testing.assert_allclose(bag.trial.true_poses, world, atol=1e-12)
     with pytest.raises(OdometryError, match="no /mocap/other topic"):
         read_trial(tmp_path / "sidewind_01", NAMES, pose_topic="/mocap/other")
+
+
+def test_raw_messages_of_one_topic_and_of_none(tmp_path) -> None:
+    _, stamps, _ = _write(tmp_path / "sidewind_01", sidewinding, 0.0, n=20)
+    joints = raw_messages(tmp_path / "sidewind_01", "/joint_states")
+    assert len(joints) == len(stamps)
+    assert raw_messages(tmp_path / "sidewind_01", "/no_such_topic") == []
 
 
 def test_evaluate_cli_prints_tables_and_json(tmp_path, capsys) -> None:

@@ -85,11 +85,14 @@ def _typestore():
 
 def raw_messages(bag: Path | str, topic: str) -> list[tuple[int, bytes]]:
     """``(receive time ns, serialised CDR bytes)`` of every message on ``topic``, in order
-    (for replaying a bag's bytes unchanged, e.g. into a node over DDS)."""
+    (for replaying a bag's bytes unchanged, e.g. into a node over DDS); none when the bag
+    has no such topic."""
     from rosbags.highlevel import AnyReader
 
     with AnyReader([Path(bag)]) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:  # rosbags reads every connection when given an empty list
+            return []
         return [(ts, bytes(raw)) for _, ts, raw in reader.messages(connections=conns)]
 
 
