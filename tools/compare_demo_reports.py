@@ -18,7 +18,10 @@ import json
 import sys
 from pathlib import Path
 
-ERRORS = ("r_err_pct", "phi_err_deg", "theta_err_deg", "theta_err_pct")
+from readme_tables import shown_errors  # tools/, beside this script
+
+#: the quadruped odometry table's columns (it walks, so every error is in distance and degrees)
+ERRORS = ("r_err_pct", "phi_err_deg", "theta_err_deg")
 
 
 def figures(report: dict) -> dict[str, float]:
@@ -30,7 +33,7 @@ def figures(report: dict) -> dict[str, float]:
         models = (("paper", row), ("improved", row["improved"]))
         models += (("improved_imu", row.get("improved_imu") or {}),)  # the twin's IMU, if any
         for model, values in models:
-            for key in ERRORS:
+            for key in shown_errors(row):  # as the README's table (no phi for turn-in-place)
                 if isinstance(values.get(key), (int, float)):
                     out[f"snake {gait} {model} {key}"] = float(values[key])
     for key, label in (("quadruped_trials", ""), ("quadruped_trials_servo_map", " servo map")):

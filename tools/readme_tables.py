@@ -127,6 +127,19 @@ def _paper_num(value: object, unit: str = "") -> str:
     return f"{value:g}{unit}"
 
 
+def turns_in_place(row: dict) -> bool:
+    """A gait whose heading error the paper's Table 3 gives in % of the turn (turn-in-place):
+    its table row has no direction error (phi of a displacement near zero means nothing)."""
+    return "theta_err_pct" in (row.get("paper_table3") or {})
+
+
+def shown_errors(row: dict) -> tuple[str, ...]:
+    """The error keys a snake gait's table row shows: r, phi, theta in deg; r, theta in %."""
+    if turns_in_place(row):
+        return ("r_err_pct", "theta_err_pct")
+    return ("r_err_pct", "phi_err_deg", "theta_err_deg")
+
+
 def _errors(row: dict, turn: bool, number: Callable[[object, str], str]) -> str:
     """``r % / phi deg / theta`` of one row; turn-in-place has no phi and theta in %."""
     theta = row.get("theta_err_pct") if turn else row.get("theta_err_deg")
@@ -151,7 +164,7 @@ def snake_odometry(report: dict, source: str) -> str:
         "|---|---|---|---|" + ("---|" if imu else ""),
     ]
     for gait, row in gaits.items():
-        turn = gait.startswith("turn")
+        turn = turns_in_place(row)
         with_imu = f"{_errors(row.get('improved_imu') or {}, turn, _measured)} | " if imu else ""
         lines.append(
             f"| {gait.replace('_', '-')} | {_errors(row, turn, _measured)} | "
