@@ -523,7 +523,8 @@ class DynamixelBus:
     probe_interval_s : float
         How often a stale servo is probed.
     clock : callable
-        Monotonic clock in seconds (tests may pass a fake one).
+        Clock of the probing schedule, in seconds, never going back (the node passes its
+        ROS clock on simulated time; tests may pass a fake one).
     sysfs_root : str
         Where sysfs is mounted; the USB adapter's latency timer is read from
         ``<sysfs_root>/bus/usb-serial/devices/<tty>/latency_timer`` at :meth:`open` (tests

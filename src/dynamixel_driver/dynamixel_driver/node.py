@@ -277,6 +277,14 @@ class DynamixelDriverNode(Node):
         }
         self._index = {s.id: i for i, s in enumerate(self.entries)}
         self._entry = {s.id: s for s in self.entries}
+        #: The clock of the bus's own schedule (one servo's status every status_interval_s,
+        #: a stale servo probed every probe_interval_s): on simulated time the node's ROS
+        #: clock, so that when an alarm or a servo's return is found depends on the
+        #: simulation, not on the machine's speed; else monotonic (the system clock can jump).
+        #: Serial timeouts and the port's re-open interval stay on wall time.
+        self.schedule_clock: Callable[[], float] = (
+            self._ros_seconds if self.get_parameter("use_sim_time").value else time.monotonic
+        )
         self.bus = DynamixelBus(
             p["port"] or port.device,
             int(p["baud_rate"] or port.baud_rate),
@@ -285,6 +293,7 @@ class DynamixelDriverNode(Node):
             stale_after=p["stale_after"],
             probe_interval_s=p["probe_interval_s"],
             watchdog_ms=p["watchdog_ms"],
+            clock=self.schedule_clock,
         )
         # Trajectory velocities are checked against the description's limits; velocity_scale
         # tightens what the set-points do (a plan at the description's limit is followed late,
@@ -437,6 +446,9 @@ class DynamixelDriverNode(Node):
             for s in self.entries
         }
 
+    def _ros_seconds(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
     # ---------------------------------------------------------------- port and arming
     def _try_open(self) -> None:  # from _cycle, with the bus lock held
         now = time.monotonic()
@@ -585,7 +597,7 @@ class DynamixelDriverNode(Node):
             elif dxl_id in self._absent:
                 self._absent.discard(dxl_id)
                 self._status_first.append(dxl_id)
-        now = time.monotonic()
+        now = self.schedule_clock()
         if now < self._next_status:
             return
         self._next_status = now + self._p["status_interval_s"]

@@ -912,3 +912,44 @@ def test_a_servo_of_another_model_is_refused_at_start(
             driver.shutdown_servos()
             driver.destroy_node()
             probe.destroy_node()
+
+
+@pytest.mark.parametrize("sim_time", [True, False])
+def test_the_bus_schedules_its_status_reads_and_probes_on_the_node_clock(
+    rclpy_context: Any, spin_in_background: Any, emulator: ServoBusEmulator, sim_time: bool
+) -> None:
+    """On simulated time the status round robin and the stale probing follow /clock (when a
+    fault is found then depends on the simulation, not on the machine's speed); on the
+    system clock they stay monotonic."""
+    from rosgraph_msgs.msg import Clock
+
+    driver = DynamixelDriverNode(
+        context=rclpy_context,
+        parameter_overrides=config_parameters(
+            port=emulator.port_name, packet_timeout_ms=PATIENT_TIMEOUT_MS, use_sim_time=sim_time
+        ),
+    )
+    probe = rclpy.create_node("probe", context=rclpy_context)
+    clock = probe.create_publisher(Clock, "/clock", 10)
+    executor = MultiThreadedExecutor(num_threads=2, context=rclpy_context)
+    executor.add_node(driver)
+    executor.add_node(probe)
+    stop = spin_in_background(executor)
+    try:
+        assert driver.bus._clock is driver.schedule_clock
+        if not sim_time:
+            assert driver.schedule_clock is time.monotonic
+            return
+
+        def at(seconds: float) -> bool:
+            msg = Clock()
+            msg.clock.sec = int(seconds)
+            clock.publish(msg)
+            return driver.schedule_clock() == seconds
+
+        wait_for(lambda: at(1234.0), what="the driver's clock at /clock")
+    finally:
+        stop()
+        driver.shutdown_servos()
+        driver.destroy_node()
+        probe.destroy_node()
