@@ -49,6 +49,9 @@ __all__ = [
 ]
 
 _NS = 1e-9
+#: A new trajectory whose path at its arrival is the followed one's to within this (rad;
+#: 1/4000 of an AX-12A tick, 1/1500 of an X-series tick) continues it (TrajectoryFollower.start)
+CONTINUE_TOL_RAD = 1e-6
 
 
 def joint_velocity_limits(
@@ -234,6 +237,38 @@ def _braking_speed(distance: np.ndarray, a: float, dt: float) -> np.ndarray:
     return n * a * dt + rest / ((n + 1) * dt)
 
 
+def _path_at(
+    t: np.ndarray, q: np.ndarray, v: np.ndarray | None, now_ns: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Position and speed at ``now_ns`` of the path through knots ``t`` (ns), ``q`` (K, N)
+    and, if given, speeds ``v`` (cubic Hermite; else linear); the last point after its end."""
+    if now_ns >= t[-1]:
+        return q[-1].copy(), np.zeros(q.shape[1])
+    k = int(np.searchsorted(t, now_ns, side="right")) - 1
+    k = min(max(k, 0), len(t) - 2)
+    h = float(t[k + 1] - t[k]) * _NS
+    s = min(max(float(now_ns - t[k]) * _NS / h, 0.0), 1.0)
+    q0, q1 = q[k], q[k + 1]
+    if v is None:
+        return q0 + s * (q1 - q0), (q1 - q0) / h
+    v0, v1 = v[k], v[k + 1]
+    # Cubic Hermite basis (value and derivative).
+    s2, s3 = s * s, s * s * s
+    pos = (
+        (2 * s3 - 3 * s2 + 1) * q0
+        + (s3 - 2 * s2 + s) * h * v0
+        + (-2 * s3 + 3 * s2) * q1
+        + (s3 - s2) * h * v1
+    )
+    vel = (
+        (6 * s2 - 6 * s) * q0 / h
+        + (3 * s2 - 4 * s + 1) * v0
+        + (-6 * s2 + 6 * s) * q1 / h
+        + (3 * s2 - 2 * s) * v1
+    )
+    return pos, vel
+
+
 class TrajectoryFollower:
     """Set-points of all joints over time, within position, velocity and acceleration limits.
 
@@ -318,6 +353,22 @@ class TrajectoryFollower:
         it came late: the one log line of such a trajectory.
         """
         absolute = start_ns + trajectory.times_ns
+        k = self._continues(trajectory, absolute, now_ns)
+        if k is not None:
+            # A plan that continues the followed path (a planner re-sending its gait on one
+            # time grid) is followed on its own knots, from the segment that holds now: the
+            # set-points then do not depend on when the message arrived (the splice below
+            # starts at the arrival instant from the current set-points), so that two runs of
+            # one simulation whose messages arrive at different instants command the same.
+            idx = trajectory.indices
+            v = None if trajectory.velocities is None else trajectory.velocities[k:]
+            self._knots_t, self._knots_q, self._knots_v = absolute[k:], trajectory.positions[k:], v
+            self.ended_ns = None
+            self.last_start_late = ""
+            self.last_start_notes = self._speed_notes(
+                trajectory.joints, idx, self._knots_t, self._knots_q, v
+            )
+            return
         # A zero stamp means "now" (start_ns == now_ns): then a point at time 0 is a command
         # to go there at once (as fast as the limits allow), not a point in the past.
         future = absolute >= now_ns if start_ns == now_ns else absolute > now_ns
@@ -370,33 +421,23 @@ class TrajectoryFollower:
 
     def _reference(self, now_ns: int) -> tuple[np.ndarray, np.ndarray]:
         """Reference position and speed of the followed joints at ``now_ns``."""
-        t, q, v = self._knots_t, self._knots_q, self._knots_v
-        assert t is not None and q is not None
-        if now_ns >= t[-1]:
-            return q[-1].copy(), np.zeros(q.shape[1])
-        k = int(np.searchsorted(t, now_ns, side="right")) - 1
-        k = min(max(k, 0), len(t) - 2)
-        h = float(t[k + 1] - t[k]) * _NS
-        s = min(max(float(now_ns - t[k]) * _NS / h, 0.0), 1.0)
-        q0, q1 = q[k], q[k + 1]
-        if v is None:
-            return q0 + s * (q1 - q0), (q1 - q0) / h
-        v0, v1 = v[k], v[k + 1]
-        # Cubic Hermite basis (value and derivative).
-        s2, s3 = s * s, s * s * s
-        pos = (
-            (2 * s3 - 3 * s2 + 1) * q0
-            + (s3 - 2 * s2 + s) * h * v0
-            + (-2 * s3 + 3 * s2) * q1
-            + (s3 - s2) * h * v1
-        )
-        vel = (
-            (6 * s2 - 6 * s) * q0 / h
-            + (3 * s2 - 4 * s + 1) * v0
-            + (-6 * s2 + 6 * s) * q1 / h
-            + (3 * s2 - 2 * s) * v1
-        )
-        return pos, vel
+        assert self._knots_t is not None and self._knots_q is not None
+        return _path_at(self._knots_t, self._knots_q, self._knots_v, now_ns)
+
+    def _continues(self, trajectory: Trajectory, absolute: np.ndarray, now_ns: int) -> int | None:
+        """Index of the segment of ``trajectory`` that holds ``now_ns`` when it continues the
+        followed path: the same joints, it covers now, and its path at now is the current
+        reference's (within :data:`CONTINUE_TOL_RAD`). Else None."""
+        if self._indices is None or not np.array_equal(self._indices, trajectory.indices):
+            return None
+        if (self._knots_v is None) != (trajectory.velocities is None):
+            return None
+        if not absolute[0] <= now_ns < absolute[-1]:
+            return None
+        k = int(np.searchsorted(absolute, now_ns, side="right")) - 1
+        mine, _ = self._reference(now_ns)
+        theirs, _ = _path_at(absolute, trajectory.positions, trajectory.velocities, now_ns)
+        return k if np.max(np.abs(mine - theirs)) <= CONTINUE_TOL_RAD else None
 
     def sample(self, now_ns: int) -> np.ndarray:
         """Set-points of all joints at ``now_ns`` (rad, shape (N,)); NaN where unknown.

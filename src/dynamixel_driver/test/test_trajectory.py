@@ -87,6 +87,51 @@ def test_new_trajectory_replaces_without_jump() -> None:
     assert f.sample(2 * S)[0] == pytest.approx(-1.0)
 
 
+CYCLE_NS, GRID_NS = 25_000_000, 50_000_000  # the driver's control period, the planner's dt_s
+
+
+def _gait_plan(t0_ns: int, n: int = 40):
+    """A planner's plan of one gait on its time grid: n points from t0, with speeds."""
+    t = (t0_ns + GRID_NS * np.arange(n)) * 1e-9
+    q = np.column_stack([0.6 * np.sin(2.0 * t), 0.4 * np.cos(3.0 * t), 0.7 + 0.5 * np.sin(t)])
+    v = np.column_stack([1.2 * np.cos(2.0 * t), -1.2 * np.sin(3.0 * t), 0.5 * np.cos(t)])
+    times = (GRID_NS * np.arange(n)).tolist()
+    return parse(JOINTS, times, q.tolist(), velocities=v.tolist())
+
+
+@pytest.mark.parametrize("amax", [0.0, 20.0])
+def test_a_re_sent_plan_commands_the_same_whenever_it_arrives(amax: float) -> None:
+    """The planner re-sends its gait every 0.1 s, stamped on its 50 ms grid; in two runs of one
+    simulation its messages reach the driver at different instants, one before and one after
+    the control cycle (25 ms) inside the plan's first segment. The set-points of every cycle
+    are the same, bit for bit (a splice at the arrival instant made them differ by up to
+    3 AX-12A ticks in the snake's trials)."""
+    runs = []
+    for arrival_ns in (1_000_000, 30_000_000):
+        f = follower(vmax={"a": 3.0, "b": 3.0, "c": 3.0}, amax=amax)
+        f.set_current({0: 0.0, 1: 0.4, 2: 0.7})
+        f.start(_gait_plan(0), start_ns=0, now_ns=0)
+        plans = [k * 2 * GRID_NS for k in range(1, 9)]  # stamps of the re-sent plans
+        out = []
+        for cycle in range(1, 40):
+            now = cycle * CYCLE_NS
+            while plans and plans[0] + arrival_ns < now:  # arrived since the last cycle
+                stamp = plans.pop(0)
+                f.start(_gait_plan(stamp), stamp, stamp + arrival_ns)
+            out.append(f.sample(now))
+        runs.append(np.array(out))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_a_plan_that_does_not_continue_the_path_starts_from_the_set_points() -> None:
+    f = follower()
+    f.set_current({0: 0.0, 1: 0.4, 2: 0.7})
+    f.start(_gait_plan(0), start_ns=0, now_ns=0)
+    before = f.sample(50_000_000)
+    f.start(_gait_plan(10 * S), start_ns=50_000_000, now_ns=50_000_000)  # another gait
+    np.testing.assert_allclose(f.sample(50_000_000), before, atol=1e-12)
+
+
 def test_points_in_the_past_are_dropped_and_late_trajectories_rejected() -> None:
     f = follower()
     f.set_current({0: 0.0, 1: 0.0, 2: 0.0})
