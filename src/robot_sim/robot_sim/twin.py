@@ -238,10 +238,15 @@ class Twin:
         """Feedback and ground truth of the initial state (the subclass's __init__ calls it)."""
         self._write_feedback()
         self._update_truth()
-        truth = self._imu_truth()
-        if truth is not None:
-            rng = np.random.default_rng(self.config.imu_seed)
-            self.imu = AttitudeImu(self.imu_spec, rng, truth[0])
+        self._resets = 0
+        if self._imu_truth() is not None:
+            self._switch_imu_on(self.imu_spec)
+
+    def _switch_imu_on(self, spec: ImuSpec) -> None:
+        """A new IMU of ``spec`` (bias and noise from ``config.imu_seed``, its filter at the
+        truth)."""
+        rng = np.random.default_rng(self.config.imu_seed)
+        self.imu = AttitudeImu(spec, rng, self._imu_truth()[0])
 
     # ------------------------------------------------------------------ hooks
     @property
@@ -364,7 +369,13 @@ class Twin:
 
     def _apply_reset(self, q: np.ndarray, x: float, y: float, yaw: float) -> None:
         self._reset_physics(q, x, y, yaw)
-        if self.imu is not None:  # carried there, its filter running on (its error kept)
+        self._resets += 1
+        if self.imu is not None and self._resets == 1:
+            # the robot put down for the first trial: the IMU starts here, not at the twin's
+            # start, whose time before this reset is as long as the nodes take to come up
+            # (so would each run's IMU error be, seed or not)
+            self._switch_imu_on(self.imu.spec)
+        elif self.imu is not None:  # carried there, its filter running on (its error kept)
             self.imu.carry(self._imu_truth()[0])
         for servo, angle in zip(self._servos, self._joint_state()[0], strict=True):
             servo.joint_position_rad = float(angle)

@@ -162,3 +162,22 @@ def test_covariances_follow_the_model() -> None:
     assert o1[0] == o10[0] and o1[4] == o1[0] and o1[8] < o10[8]
     assert g[0] == pytest.approx(n * n / 0.005 + b * b) and g[1] == 0.0
     assert a[0] == -1.0
+
+
+def test_the_imu_starts_at_the_first_reset_whatever_came_before(tmp_path) -> None:
+    """Two twins of one seed whose start-ups (the nodes coming up) last 0.1 and 0.7 s before
+    the first trial: from the first reset on their IMUs read the same, bit for bit; a second
+    reset carries the IMU on (its error kept)."""
+    runs = []
+    for k, startup_s in enumerate((0.1, 0.7)):
+        twin = SnakeTwin(TwinConfig(port_link=str(tmp_path / f"tty{k}"), imu_seed=5))
+        for _ in range(round(startup_s / twin.sim.control_dt)):
+            twin._step_physics(np.zeros(twin.n_joints))
+            twin._step_imu()
+        _, est, gyro, _ = _run_snake(twin, "sidewinding", 0.5)
+        error_before = twin.imu.orientation_error_rad
+        twin.reset(joint_angles(preset("sidewinding"), 0.0))
+        assert twin.imu.orientation_error_rad == pytest.approx(error_before, abs=1e-12)
+        runs.append((est, gyro))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
