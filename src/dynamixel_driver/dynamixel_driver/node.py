@@ -327,6 +327,12 @@ class DynamixelDriverNode(Node):
         self._port_logged = False
         self._last_replies: dict[int, int] = {}
         self._last_diag = time.monotonic()
+        # /diagnostics at the first check (at the control rate) at or after each whole
+        # multiple of its period on the node's clock, not at a timer's phase from the node's
+        # start: on simulated time a fault is then reported at the same instant of a trial in
+        # every run, to within a control period
+        self._diag_period_ns = round(1e9 / p["diagnostics_rate_hz"])
+        self._next_diag_ns = 0
         self._bus_lock = threading.Lock()
         self._shut_down = False  # set by shutdown(): the bus is closed for good
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -341,7 +347,7 @@ class DynamixelDriverNode(Node):
         self.create_service(Trigger, "~/reboot", self._on_reboot)
         self.create_service(Trigger, "~/reboot_all", self._on_reboot_all)
         self.create_timer(1.0 / p["control_rate_hz"], self._cycle)
-        self.create_timer(1.0 / p["diagnostics_rate_hz"], self._publish_diagnostics)
+        self.create_timer(1.0 / p["control_rate_hz"], self._diagnostics_when_due)
         # The port opens in the first control cycle, not here: a signal that arrives while
         # the node is being built then never leaves servos armed without a node to stop them.
         self.get_logger().info(
@@ -839,6 +845,13 @@ class DynamixelDriverNode(Node):
         return response
 
     # ---------------------------------------------------------------- diagnostics
+    def _diagnostics_when_due(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        period = self._diag_period_ns
+        if now_ns >= self._next_diag_ns or now_ns < self._next_diag_ns - period:  # or went back
+            self._next_diag_ns = (now_ns // period + 1) * period
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
         dt = max(now - self._last_diag, 1e-3)

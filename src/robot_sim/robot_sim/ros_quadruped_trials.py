@@ -17,6 +17,7 @@ trajectories and ``/diagnostics`` reports) and leaves every number to the caller
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -154,6 +155,10 @@ class QuadrupedTrialRunner(TrialRunner):
         self._capture = record
         try:
             self.spin_for(rest_s)
+            # on to a whole second of the clock: the driver's /diagnostics come at whole
+            # multiples of their period (1 s), so the failure is reported at the same instant
+            # of the trial in every run, however long the stack took to start
+            self.spin_for(math.ceil(self._now_s() - 1e-6) - self._now_s())
             mark = len(self._plans)
             self.trigger("start")
             start_ns = self._first_plan(mark, True, "the planner's first gait trajectory")
