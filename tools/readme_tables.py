@@ -287,17 +287,22 @@ def quadruped_failure(report: dict, source: str) -> str:
     return "\n".join(lines)
 
 
+def _head(report: dict, source: str, command: str, *columns: str) -> list[str]:
+    """A table's first lines: the run it came from, then the header row and its rule."""
+    return [
+        run_line(report, source, command),
+        "",
+        "| " + " | ".join(columns) + " |",
+        "|" + "---|" * len(columns),
+    ]
+
+
 def bench(report: dict, source: str) -> str:
     """One row per benchmark: what it measured and what it aims at."""
     rows = report.get("benchmarks") or []
     if not rows:
         raise TableError(f"{source}: no benchmarks")
-    lines = [
-        run_line(report, source, "make bench"),
-        "",
-        "| benchmark | measured | aim |",
-        "|---|---|---|",
-    ]
+    lines = _head(report, source, "make bench", "benchmark", "measured", "aim")
     for row in rows:
         measured = str(row.get("measured", "-"))
         if row.get("exit"):  # a benchmark that failed: its figures are not the whole story
@@ -312,12 +317,7 @@ def demo_speed(report: dict, source: str) -> str:
     rows = report.get("speed") or {}
     if not rows:
         raise TableError(f"{source}: no speed entry")
-    lines = [
-        run_line(report, source, "make demo"),
-        "",
-        "| stage | simulated | wall time | speed |",
-        "|---|---|---|---|",
-    ]
+    lines = _head(report, source, "make demo", "stage", "simulated", "wall time", "speed")
     for stage, row in rows.items():
         lines.append(
             f"| {stage} | {_num(row.get('simulated_s'), 1, ' s')} | "
