@@ -327,10 +327,11 @@ class DynamixelDriverNode(Node):
         self._port_logged = False
         self._last_replies: dict[int, int] = {}
         self._last_diag = time.monotonic()
-        # /diagnostics at the first check (at the control rate) at or after each whole
-        # multiple of its period on the node's clock, not at a timer's phase from the node's
-        # start: on simulated time a fault is then reported at the same instant of a trial in
-        # every run, to within a control period
+        # /diagnostics from the first control cycle at or after each whole multiple of its
+        # period on the node's clock, not from a timer of its own, whose phase would come from
+        # the node's start: on simulated time a fault is then reported at the same instant of
+        # a trial in every run (a second timer at the control rate starved the cycle of the
+        # two-host test, ROS_STATIC_PEERS, 4 to 18 joint states in 3 s)
         self._diag_period_ns = round(1e9 / p["diagnostics_rate_hz"])
         self._next_diag_ns = 0
         self._bus_lock = threading.Lock()
@@ -347,7 +348,6 @@ class DynamixelDriverNode(Node):
         self.create_service(Trigger, "~/reboot", self._on_reboot)
         self.create_service(Trigger, "~/reboot_all", self._on_reboot_all)
         self.create_timer(1.0 / p["control_rate_hz"], self._cycle)
-        self.create_timer(1.0 / p["control_rate_hz"], self._diagnostics_when_due)
         # The port opens in the first control cycle, not here: a signal that arrives while
         # the node is being built then never leaves servos armed without a node to stop them.
         self.get_logger().info(
@@ -551,6 +551,7 @@ class DynamixelDriverNode(Node):
     def _cycle(self) -> None:
         if self._shut_down:
             return
+        self._diagnostics_when_due()
         if not self.bus.is_open:
             self._try_open()
             return

@@ -1,6 +1,6 @@
 """The node over real DDS (loopback) against the emulator on a pty.
 
-The driver node runs in-process on a MultiThreadedExecutor with a probe node that plays
+The driver node runs in-process on a SingleThreadedExecutor with a probe node that plays
 the gait planner and ``ros2 topic echo``: it publishes /joint_trajectory, listens to
 /joint_states, /diagnostics and /rosout, and calls the services. One test starts the
 installed executable with the package's YAML and stops it with SIGTERM. Waits poll for a
@@ -26,7 +26,7 @@ import yaml
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Log
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -85,7 +85,9 @@ class Harness:
         self.pub = self.probe.create_publisher(JointTrajectory, "joint_trajectory", 10)
         self.set_torque = self.probe.create_client(SetBool, "/dynamixel_driver/set_torque")
         self.reboot = self.probe.create_client(Trigger, "/dynamixel_driver/reboot")
-        self.executor = MultiThreadedExecutor(num_threads=3, context=context)
+        # one thread, as the node runs (articulated_common.ros_node.run): rclpy's
+        # MultiThreadedExecutor left a timer unfired for up to a second now and then
+        self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.driver)
         self.executor.add_node(self.probe)
         self.stop_spinning = spin(self.executor)

@@ -37,7 +37,7 @@ class Harness:
     """The planner and a listener node (trajectories in, joint states out) on one executor."""
 
     def __init__(self, context, spin_in_background, **overrides) -> None:
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import JointState
@@ -63,7 +63,10 @@ class Harness:
             n: self.listener.create_client(Trigger, f"/gait_planner_node/{n}")
             for n in ("start", "stop")
         }
-        self.executor = MultiThreadedExecutor(context=context)
+        # one thread, as the node runs (articulated_common.ros_node.run): on rclpy's
+        # MultiThreadedExecutor the planner's 0.3 s timer went up to 1.2 s without firing
+        # (1 run in 4), then fired twice
+        self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.planner)
         self.executor.add_node(self.listener)
         self.stop_spinning = spin_in_background(self.executor)

@@ -76,4 +76,8 @@ def test_the_shipped_parameter_file_holds_the_reports_tuned_values() -> None:
     shipped = report["quadruped_odometry"]["shipped"]["values"]
     path = ROOT / "src" / "virtual_chassis_odom" / "config" / "quadruped.yaml"
     config = yaml.safe_load(path.read_text())["virtual_chassis_odom"]["ros__parameters"]
-    assert {k: config[k] for k in TUNED_KEYS} == shipped
+    # to 1e-9: two demo runs of one commit tune the same value to its last digits only
+    # (floating-point sums; 16.574967168674366 and ...668945 in two runs of 2026-12-25)
+    for key in TUNED_KEYS:
+        want = shipped[key]
+        assert config[key] == (pytest.approx(want, rel=1e-9) if isinstance(want, float) else want)

@@ -15,7 +15,7 @@ virtual_chassis_odom:
     # the legs on granular media move the body many times as far as that model has it.
     body_motion: friction
     friction_ratio: 1.5
-    slip: 16.574967168674366
+    slip: 16.574967168668945
     slip_yaw: 1.0
     module_diameter: 0.0  # m; 0 takes the description's contact_diameter_m
     degenerate_gap: 0.05  # relative singular-value gap treated as degenerate (chassis)
