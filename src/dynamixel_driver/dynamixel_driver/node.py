@@ -868,6 +868,7 @@ class DynamixelDriverNode(Node):
         port.values = [KeyValue(key=k, value=v) for k, v in d.values]
         msg.status.append(port)
         msg.status.append(self._control_status())
+        scheduled = self.schedule_clock()  # the clock _rearm recorded its instants on
         for dxl_id, h in self.bus.health.items():
             rate = (h.replies - self._last_replies.get(dxl_id, h.replies)) / dt
             self._last_replies[dxl_id] = h.replies
@@ -877,7 +878,7 @@ class DynamixelDriverNode(Node):
             if self._torque_wanted and self.bus.is_open and dxl_id in self._not_armed:
                 level = max(level, ERROR)
                 notes.append(f"not armed: {self._not_armed[dxl_id]}; no goals")
-            if now - self._last_rearm.get(dxl_id, -math.inf) < _REARM_WARN_S:
+            if scheduled - self._last_rearm.get(dxl_id, -math.inf) < _REARM_WARN_S:
                 level = max(level, WARN)
                 notes.append(f"re-armed after losing torque ({self._rearms[dxl_id]} times)")
             if notes:

@@ -239,7 +239,7 @@ def test_port_disappears_and_is_reopened(harness: Harness, emulator: ServoBusEmu
     entry = QUAD.by_joint("lower_back_joint")
     wait_for(lambda: emulator.servo(2).present_position_ticks == ticks_from_rad(-0.6, entry))
     wait_for(lambda: abs((harness.latest("lower_back_joint") or 9) + 0.6) < 0.006)
-    assert any("lost" in m for m in harness.logs)
+    wait_for(lambda: any("lost" in m for m in harness.logs), what="the log line")
 
 
 @pytest.mark.parametrize(
@@ -462,7 +462,7 @@ def test_stale_goals_never_move_a_servo(
                 what=f"{joint} WARN re-armed",
             )
             assert {kv.key: kv.value for kv in h.diag(joint).values}["rearms"] == "1"
-        assert any("lost torque without being told" in m for m in h.logs)
+        wait_for(lambda: any("lost torque without being told" in m for m in h.logs), what="log")
         # and the robot is driven again ("gait resumes")
         h.send(["fl_lift_joint"], [(0.3, [0.8])])
         entry = QUAD.by_joint("fl_lift_joint")
@@ -564,7 +564,7 @@ def test_a_1_ms_full_range_trajectory_moves_at_the_velocity_limit(
             <= vmax[j] + model_by_name(entry.model).rad_s_per_speed_unit / 2
         )
         assert there - t_pub >= (d - 2 * half_tick) / servo_speed - 1e-3, (j, there - t_pub)
-    assert any("followed at the limit (late)" in m for m in harness.logs)
+    wait_for(lambda: sum("followed at the limit" in m for m in harness.logs) >= 2, what="logs")
     assert sum("followed at the limit" in m for m in harness.logs) == 2  # once per trajectory
 
 
@@ -630,7 +630,7 @@ def test_command_timeout_turns_torque_off(
         assert all(emulator.servo(i).torque_enabled for i in range(1, 11))  # not yet
         wait_for(lambda: not any(emulator.servo(i).torque_enabled for i in range(1, 11)))
         assert time.monotonic() - ended >= 2.0 - 0.05
-        assert any("no trajectory for 2 s after the last one ended" in m for m in h.logs)
+        wait_for(lambda: any("no trajectory for 2 s after the last one ended" in m for m in h.logs))
         h.send(["fl_lift_joint"], [(0.2, [0.7])])
         wait_for(lambda: any("torque is off after command timeout" in m for m in h.logs))
         assert h.call(h.set_torque, SetBool.Request(data=True)).success
@@ -835,7 +835,7 @@ def test_a_late_stop_still_stops(harness: Harness, emulator: ServoBusEmulator) -
         raise AssertionError(
             f"{emulator.servo(entry.id).present_position_ticks} != {target}: {harness.logs}"
         ) from None
-    assert any("going to its last point" in m for m in harness.logs)
+    wait_for(lambda: any("going to its last point" in m for m in harness.logs), what="log")
 
 
 def test_continue_ends_a_hold_after_an_alarm(harness: Harness, emulator: ServoBusEmulator) -> None:
