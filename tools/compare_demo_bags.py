@@ -8,8 +8,8 @@ is the same relative to the trial's first joint state (two runs start their tria
 different absolute simulated times, after stack start-ups of different lengths), and for
 ``/joint_states`` how many messages hold the same positions bit for bit, and the largest
 difference (rad, and in ticks of the AX-12A's 0.29 deg, e-manual "Present Position"). Then
-a summary over all trials. Needs the workspace's venv (rosbags, numpy); exit 0, or 2 if a
-directory holds no bags.
+a summary over all trials. Needs the workspace's venv and install (rosbags, numpy, the
+packages); exit 0, or 2 if a directory holds no bags.
 """
 
 from __future__ import annotations
@@ -20,12 +20,11 @@ from pathlib import Path
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-#: one AX-12A position tick (300 deg over 1024 ticks, e-manual AX-12A, address 36)
-TICK_RAD = np.deg2rad(300.0 / 1024.0)
+from articulated_common.stamps import to_ns
+from dynamixel_driver.control_table import model_by_name
 
-
-def _stamp(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+#: one AX-12A position tick (the driver's model table: 300 deg over 1024 ticks)
+TICK_RAD = model_by_name("AX-12A").rad_per_tick
 
 
 def read_bag(path: Path) -> dict[str, tuple[list[int], list[np.ndarray]]]:
@@ -42,7 +41,7 @@ def read_bag(path: Path) -> dict[str, tuple[list[int], list[np.ndarray]]]:
             else:
                 value = np.zeros(0)
             stamps, values = out.setdefault(conn.topic, ([], []))
-            stamps.append(_stamp(msg))
+            stamps.append(to_ns(msg.header.stamp))
             values.append(value)
     return out
 

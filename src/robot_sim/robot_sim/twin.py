@@ -238,7 +238,7 @@ class Twin:
         """Feedback and ground truth of the initial state (the subclass's __init__ calls it)."""
         self._write_feedback()
         self._update_truth()
-        self._resets = 0
+        self._imu_started = False  # at the first reset (_apply_reset)
         if self._imu_truth() is not None:
             self._switch_imu_on(self.imu_spec)
 
@@ -369,12 +369,12 @@ class Twin:
 
     def _apply_reset(self, q: np.ndarray, x: float, y: float, yaw: float) -> None:
         self._reset_physics(q, x, y, yaw)
-        self._resets += 1
-        if self.imu is not None and self._resets == 1:
+        if self.imu is not None and not self._imu_started:
             # the robot put down for the first trial: the IMU starts here, not at the twin's
             # start, whose time before this reset is as long as the nodes take to come up
             # (so would each run's IMU error be, seed or not)
             self._switch_imu_on(self.imu.spec)
+            self._imu_started = True
         elif self.imu is not None:  # carried there, its filter running on (its error kept)
             self.imu.carry(self._imu_truth()[0])
         for servo, angle in zip(self._servos, self._joint_state()[0], strict=True):
