@@ -90,17 +90,25 @@ def test_evaluate_refuses_two_clocks_and_estimates_the_offset_past_the_jitter(
     assert f"s {way} the ground truth's" in refused.stderr and "chrony" in refused.stderr
 
 
-@pytest.mark.skipif(subprocess.run(["which", "cc"], capture_output=True).returncode != 0,
-                    reason="no C compiler (cc)")  # fmt: skip
-def test_clock_offset_library_moves_the_wall_clock_only(tmp_path: Path) -> None:
-    lib = tmp_path / "libclockoffset.so"
+NO_CC = subprocess.run(["which", "cc"], capture_output=True).returncode != 0
+
+
+@pytest.fixture(scope="module")
+def clock_offset_lib(tmp_path_factory) -> Path:
+    if NO_CC:
+        pytest.skip("no C compiler (cc)")
+    lib = tmp_path_factory.mktemp("preload") / "libclockoffset.so"
     src = TOOLS / "clock_offset_preload.c"
     subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-o", str(lib), str(src), "-ldl"], check=True)
+    return lib
+
+
+def test_clock_offset_library_moves_the_wall_clock_only(clock_offset_lib: Path) -> None:
     probe = (
         "import time, datetime; m = time.monotonic(); w = time.time_ns(); "
         "print(w, time.clock_gettime_ns(time.CLOCK_MONOTONIC), time.time())"
     )
-    env = dict(os.environ, LD_PRELOAD=str(lib), CLOCK_OFFSET_NS="-2500000000")
+    env = dict(os.environ, LD_PRELOAD=str(clock_offset_lib), CLOCK_OFFSET_NS="-2500000000")
     before = (time.time_ns(), time.monotonic_ns())
     out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True)
     after = (time.time_ns(), time.monotonic_ns())
@@ -108,6 +116,49 @@ def test_clock_offset_library_moves_the_wall_clock_only(tmp_path: Path) -> None:
     assert before[0] - 2.5e9 <= int(wall) <= after[0] - 2.5e9
     assert before[1] <= int(mono) <= after[1]  # monotonic untouched
     assert abs(float(wall_s) - int(wall) * 1e-9) < 0.1
+
+
+# Under the library: a sleep until 0.2 s from now on the shifted clock (clock_nanosleep,
+# TIMER_ABSTIME), and how often an rclpy timer at 40 Hz fires in 2 s (Fast DDS's wait set
+# waits on absolute CLOCK_REALTIME deadlines). Without the deadlines moved back, the sleep
+# lasted 1.7 s and the timer fired 2 times in 3 s.
+DEADLINE_PROBE = """
+import ctypes, time
+import rclpy
+libc = ctypes.CDLL(None)
+
+class Timespec(ctypes.Structure):
+    _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
+
+wake = time.time_ns() + 200_000_000
+t0 = time.monotonic()
+libc.clock_nanosleep(0, 1, ctypes.byref(Timespec(wake // 10**9, wake % 10**9)), None)  # REALTIME, ABSTIME
+slept = time.monotonic() - t0
+rclpy.init()
+node = rclpy.create_node("clock_offset_probe")
+fired = []
+node.create_timer(1 / 40, lambda: fired.append(1))
+t0 = time.monotonic()
+while time.monotonic() - t0 < 2.0:
+    rclpy.spin_once(node, timeout_sec=0.1)
+print(slept, len(fired))
+"""
+
+
+@pytest.mark.parametrize("offset_ns", [1_500_000_000, -1_500_000_000])
+def test_clock_offset_library_keeps_deadlines_on_the_processes_clock(
+    clock_offset_lib: Path, offset_ns: int
+) -> None:
+    env = dict(os.environ, LD_PRELOAD=str(clock_offset_lib), CLOCK_OFFSET_NS=str(offset_ns))
+    env["ROS_DOMAIN_ID"] = str(100 + os.getpid() % 100)  # no other test's nodes
+    out = subprocess.run(
+        [sys.executable, "-c", DEADLINE_PROBE], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    slept, fired = out.stdout.split()
+    assert 0.19 < float(slept) < 0.7, slept  # the offset is 1.5 s: late by it is 1.7 s
+    # 80 due; at least half of them on a busy machine, against 2 with wrong deadlines
+    assert int(fired) >= 40, fired
 
 
 def test_testbed_removes_namespaces_and_processes_after_a_failure() -> None:

@@ -330,8 +330,7 @@ class DynamixelDriverNode(Node):
         # /diagnostics from the first control cycle at or after each whole multiple of its
         # period on the node's clock, not from a timer of its own, whose phase would come from
         # the node's start: on simulated time a fault is then reported at the same instant of
-        # a trial in every run (a second timer at the control rate starved the cycle of the
-        # two-host test, ROS_STATIC_PEERS, 4 to 18 joint states in 3 s)
+        # a trial in every run
         self._diag_period_ns = round(1e9 / p["diagnostics_rate_hz"])
         self._next_diag_ns = 0
         self._bus_lock = threading.Lock()
