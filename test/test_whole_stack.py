@@ -73,6 +73,18 @@ def test_sidewinding_beside_four_cpu_hogs(ros_domain_id: int, tmp_path: Path, cp
     _sidewinding_trial(ros_domain_id, tmp_path, {}, max_partial=0.0)
 
 
+def _warnings(logs: Path) -> str:
+    """The nodes' warnings and errors (``[WARN]``, ``[ERROR]`` lines of their logs), to say
+    why a trial went wrong when it does."""
+    lines = [
+        f"{log.stem}: {line[:300]}"
+        for log in sorted(logs.glob("*.log"))
+        for line in log.read_text(errors="replace").splitlines()
+        if line.startswith(("[WARN]", "[ERROR]"))
+    ]
+    return "\n".join(lines) or "(no warnings)"
+
+
 def _sidewinding_trial(
     ros_domain_id: int,
     tmp_path: Path,
@@ -138,7 +150,10 @@ def _sidewinding_trial(
     assert np.ptp(q, axis=0).max() > 0.5
     moving = np.abs(q - expected).mean()
     # the servos follow a goal one control period behind and at most at their no-load speed
-    assert moving < 0.1, f"joint states stray {moving:.3f} rad on average from the gait"
+    assert moving < 0.1, (
+        f"joint states stray {moving:.3f} rad on average from the gait; the nodes said:\n"
+        + _warnings(tmp_path / "logs")
+    )
     # Odometry and ground truth agree in the direction of motion (start frames).
     truth = relative_pose(trial.true_poses[0], trial.true_poses)[-1, :2]
     est = relative_pose(bag.recorded_odom[0], bag.recorded_odom)[-1, :2]
