@@ -54,7 +54,8 @@ def test_sidewinding_through_the_whole_stack(ros_domain_id: int, tmp_path: Path)
     """With the driver's production packet timeout (4 ms, the robot's file), the data path:
     what holds on a VM whose virtual CPUs stall for tens of ms now and then
     (tools/host_stalls.py). A reply later than 4 ms in wall time is missed, and the servo is
-    then read only once a second (wall) until it answers again (the driver's stale probing):
+    then read only once a second of the node's (simulated) clock until it answers again (the
+    driver's stale probing):
     messages may lack a joint (up to a quarter here; one run at load 4 lost more than 5 %),
     and the odometry holds the missing joint meanwhile, so how closely the read-back joints
     follow the gait is asserted on the twin's own timing (the test beside the hogs), not
