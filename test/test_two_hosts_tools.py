@@ -132,7 +132,8 @@ class Timespec(ctypes.Structure):
 
 wake = time.time_ns() + 200_000_000
 t0 = time.monotonic()
-libc.clock_nanosleep(0, 1, ctypes.byref(Timespec(wake // 10**9, wake % 10**9)), None)  # REALTIME, ABSTIME
+REALTIME, ABSTIME = 0, 1
+libc.clock_nanosleep(REALTIME, ABSTIME, ctypes.byref(Timespec(wake // 10**9, wake % 10**9)), None)
 slept = time.monotonic() - t0
 rclpy.init()
 node = rclpy.create_node("clock_offset_probe")
