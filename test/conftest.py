@@ -12,6 +12,7 @@ fixture stops the daemon of every domain the tests used.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -19,6 +20,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -88,11 +90,31 @@ class Ros2:
         """``ros2 ARGS``; its exit code, stdout and stderr.
 
         A verb that hangs is stopped with its whole process group (``ros2 run`` starts the
-        executable as a child of its own), and the test fails saying so.
+        executable as a child of its own), after a SIGABRT that makes it print where each
+        of its threads was (``PYTHONFAULTHANDLER``), and is run once more: ``ros2 param get``
+        once printed its value and then did not exit in 30 s (ci-local, 2026-12-25), which is
+        the CLI's shutdown, not the node. A second hang fails the test with both traces.
         """
+        hangs = []
+        for _ in range(2):
+            done = self._run_once(args, domain, timeout)
+            if isinstance(done, subprocess.CompletedProcess):
+                if hangs:
+                    warnings.warn(f"`ros2 {' '.join(args)}` hung once:\n{hangs[0]}", stacklevel=2)
+                return done
+            hangs.append(done)
+        pytest.fail(f"`ros2 {' '.join(args)}` did not end within {timeout} s, twice:\n" +
+                    "\n--- again:\n".join(hangs))  # fmt: skip
+
+    def _run_once(
+        self, args: Sequence[str], domain: int, timeout: float
+    ) -> subprocess.CompletedProcess[str] | str:
+        """One run; what it printed (its last 3000 characters) if it hung."""
+        env = self.env(domain)
+        env["PYTHONFAULTHANDLER"] = "1"
         proc = subprocess.Popen(
             [self.exe, *args],
-            env=self.env(domain),
+            env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             stdin=subprocess.DEVNULL,
@@ -103,15 +125,17 @@ class Ros2:
         try:
             out, err = proc.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGINT)
+            os.kill(proc.pid, signal.SIGABRT)  # its threads' stacks, then it ends
             try:
                 out, err = proc.communicate(timeout=10.0)
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                out, err = proc.communicate()
-            pytest.fail(
-                f"`ros2 {' '.join(args)}` did not end within {timeout} s:\n{(out + err)[-3000:]}"
-            )
+                out, err = "", ""
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)  # and anything it started
+            if proc.returncode is None:
+                more_out, more_err = proc.communicate()
+                out, err = out + more_out, err + more_err
+            return (out + err)[-3000:]
         return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
     def popen(self, *args: str, domain: int, log: Path | None = None) -> subprocess.Popen:

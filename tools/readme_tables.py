@@ -40,6 +40,9 @@ Tables:
   much faster than real time it ran (``speed``, written by ``robot_sim.demo``).
 - ``snake_failure``: a failed snake module held, the old gait and the best of the serpenoid
   family per joint (``results/snake_failure/report.json``, ``python -m robot_sim.snake_failure``).
+- ``frequency_sweep``: the snake's gaits at multiples of their frequency, the paper's model
+  per gait and frequency (``results/frequency_sweep/report.json``: ``table_md``, rendered by
+  ``python -m robot_sim.frequency_sweep`` from its ``summary``).
 
 The files rewritten by default: the top README, the driver's and robot_sim's (``MARKDOWN``).
 
@@ -358,6 +361,16 @@ def snake_failure(report: dict, source: str) -> str:
     return "\n".join(lines)
 
 
+def frequency_sweep(report: dict, source: str) -> str:
+    """The gaits against their frequency: the table the sweep rendered from its summary."""
+    table = report.get("table_md")
+    if not table:
+        raise TableError(f"{source}: no table_md")
+    own = report.get("run") or {}
+    head = describe(f"From `{source}` (written by `{own.get('command', '?')}`), run", own)
+    return head + "\n\n" + table
+
+
 DRIVER_LATENCY = "driver against a hand-written dynamixel_sdk loop"
 
 
@@ -405,6 +418,7 @@ TABLES: dict[str, Callable[[dict, str], str]] = {
     "driver_latency": driver_latency,
     "snake_failure": snake_failure,
     "demo_speed": demo_speed,
+    "frequency_sweep": frequency_sweep,
 }
 #: the Markdown files with generated blocks (the default of ``--write`` / ``--check``)
 MARKDOWN = [

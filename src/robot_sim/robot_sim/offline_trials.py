@@ -90,6 +90,9 @@ class TrialSpec:
         ``"train"`` or ``"test"``.
     seed : int
         Seed of this trial's sensor noise.
+    frequency : float
+        The preset's temporal frequencies times this (``SerpenoidGait.scaled``); offline
+        trials only (the planner node runs a preset at its own frequency).
     """
 
     name: str
@@ -99,12 +102,17 @@ class TrialSpec:
     duration: float
     split: str
     seed: int
+    frequency: float = 1.0
+
+    def base_gait(self) -> SerpenoidGait:
+        """The preset at this trial's frequency and direction, from the start of its cycle."""
+        gait = preset(self.gait_name).scaled(frequency=self.frequency)
+        return gait if self.direction > 0 else gait.reversed()
 
     def gait(self) -> SerpenoidGait:
         """The gait as this trial runs it from its start (time 0 = ``start_time`` into the
         preset, or into the reversed preset)."""
-        gait = preset(self.gait_name)
-        gait = gait if self.direction > 0 else gait.reversed()
+        gait = self.base_gait()
         return replace(gait, phase=2.0 * math.pi * self.start_time / gait.period_s)
 
     def planner_parameters(self) -> dict[str, object]:
@@ -113,6 +121,8 @@ class TrialSpec:
         The node runs the preset's phase backwards for ``direction`` -1, so the reversed
         preset entered ``start_time`` in is the preset at phase ``-2 pi start_time / T``.
         """
+        if self.frequency != 1.0:
+            raise ValueError(f"{self.name}: the planner node runs presets at their frequency")
         period = preset(self.gait_name).period_s
         phase = self.direction * 2.0 * math.pi * self.start_time / period
         return {"gait": self.gait_name, "direction": int(self.direction), "phase": phase}
@@ -201,10 +211,7 @@ def generate_trial(
         (x, y, yaw unwrapped) and, with ``imu``, ``imu_rotations``.
     """
     sim = SnakeSim() if sim is None else sim
-    gait = preset(spec.gait_name)
-    if spec.direction < 0:
-        gait = gait.reversed()
-    run = run_gait(sim, gait, spec.duration, start_time=spec.start_time)
+    run = run_gait(sim, spec.base_gait(), spec.duration, start_time=spec.start_time)
     dt = float(run.time[1] - run.time[0])
     step = 1.0 / (joint_rate_hz * dt)
     idx = np.unique(np.round(np.arange(0.0, len(run.time) - 0.5, step)).astype(int))
