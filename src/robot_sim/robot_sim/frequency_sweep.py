@@ -13,7 +13,8 @@ offline twin (``robot_sim.offline_trials.generate_trial``: MuJoCo, joint angles 
 driver's 40 Hz and AX-12A resolution), and scores the paper's model with the paper's
 Table 2 weights (``OdometryParams()``) on each (eq. 17-19). Per gait and frequency it
 reports the distance travelled per cycle, the ratio of the true distance to the predicted
-one (1: the kinematic model is right) and the eq. 17-19 errors, each over the start points.
+one (of the turns for turn-in-place; 1: the kinematic model is right) and the eq. 17-19
+errors, each over the start points.
 
 ``python -m robot_sim.frequency_sweep`` writes ``results/frequency_sweep/report.json`` and
 ``frequency_sweep.png`` there (``--out DIR`` elsewhere) and prints the table; the robot_sim
@@ -34,6 +35,7 @@ import numpy as np
 
 from gait_planner.serpenoid import preset
 from robot_sim.offline_trials import GAITS, TrialSpec, generate_trials
+from virtual_chassis_odom.metrics import is_turn_in_place
 
 __all__ = ["FACTORS", "STARTS", "SweepRow", "main", "measure", "summarise", "sweep_plan"]
 
@@ -73,7 +75,8 @@ def sweep_plan(
 class SweepRow:
     """One gait at one frequency factor, over its start points.
 
-    ``true_cm_per_cycle`` and ``ratio`` (true over predicted distance) as (mean, min, max);
+    ``true_cm_per_cycle`` and ``ratio`` (true over predicted distance; for turn-in-place,
+    true over predicted turn) as (mean, min, max);
     ``r_pct``, ``phi_deg``, ``theta_deg``, ``theta_pct`` the mean eq. 17-19 errors of the
     paper's model (``r_pct`` of the robot length and ``theta_pct`` of the turn for
     turn-in-place, as in Tables 3 and 4).
@@ -107,6 +110,10 @@ def measure(specs: Sequence[TrialSpec], workers: int | None = None) -> list[dict
     for spec, result in zip(specs, results, strict=True):
         e = result.errors
         cycles = spec.duration / spec.base_gait().period_s
+        if is_turn_in_place(spec.gait_name):  # what the gait is for: its turn
+            true, predicted = e.measured.theta, e.predicted.theta
+        else:
+            true, predicted = e.measured.r, e.predicted.r
         rows.append(
             {
                 "trial": spec.name,
@@ -116,6 +123,8 @@ def measure(specs: Sequence[TrialSpec], workers: int | None = None) -> list[dict
                 "period_s": spec.base_gait().period_s,
                 "true_cm_per_cycle": 100.0 * e.measured.r / cycles,
                 "predicted_cm_per_cycle": 100.0 * e.predicted.r / cycles,
+                "true_turn_deg_per_cycle": math.degrees(e.measured.theta) / cycles,
+                "ratio": true / predicted if predicted != 0 else math.inf,
                 "r_pct": e.r_pct,
                 "phi_deg": e.phi_deg,
                 "theta_deg": e.theta_deg,
@@ -137,12 +146,7 @@ def summarise(rows: Sequence[dict]) -> list[SweepRow]:
     out = []
     for (gait, factor), group in groups.items():
         true = [g["true_cm_per_cycle"] for g in group]
-        ratio = [
-            g["true_cm_per_cycle"] / g["predicted_cm_per_cycle"]
-            if g["predicted_cm_per_cycle"] > 0
-            else math.inf
-            for g in group
-        ]
+        ratio = [g["ratio"] for g in group]
         out.append(
             SweepRow(
                 gait,
@@ -163,8 +167,6 @@ _ERRORS = ("r_pct", "phi_deg", "theta_deg", "theta_pct")
 def format_row(r: dict) -> str:
     """One :class:`SweepRow` (as its dict, as the report holds it) as a Markdown row; the
     turn in % of the turn for turn-in-place only, phi for the translating gaits only."""
-    from virtual_chassis_odom.metrics import is_turn_in_place
-
     turn = is_turn_in_place(r["gait"])
     true, ratio = r["true_cm_per_cycle"], r["ratio"]
     return (
@@ -178,7 +180,7 @@ def format_row(r: dict) -> str:
 def format_table(rows: Sequence[SweepRow]) -> str:
     """The summary as a Markdown table."""
     lines = [
-        "| gait | x frequency | period (s) | true distance (cm/cycle) | true / predicted "
+        "| gait | x frequency | period (s) | true distance (cm/cycle) | true / predicted (turn) "
         "| r (%) | phi (deg) | theta (deg) | theta (% of turn) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -199,13 +201,12 @@ def plot(rows: Sequence[dict], path: Path) -> Path:
     for ax, gait in zip(axes[0], gaits, strict=True):
         mine = [r for r in rows if r["gait"] == gait]
         for start in sorted({r["start"] for r in mine}):
-            pts = sorted((r["factor"], r["true_cm_per_cycle"] / r["predicted_cm_per_cycle"])
-                         for r in mine if r["start"] == start)  # fmt: skip
+            pts = sorted((r["factor"], r["ratio"]) for r in mine if r["start"] == start)
             ax.plot(*zip(*pts, strict=True), "o-", ms=3, label=f"start {start:g}")
         ax.axhline(1.0, color="0.6", lw=0.8)
         ax.set_title(gait)
         ax.set_xlabel("x preset frequency")
-    axes[0][0].set_ylabel("true / predicted distance")
+    axes[0][0].set_ylabel("true / predicted (distance; turn-in-place: turn)")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

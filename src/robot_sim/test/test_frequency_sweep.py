@@ -37,6 +37,7 @@ def _row(gait: str, factor: float, true: float, predicted: float, r: float) -> d
         "period_s": 2.0 / factor,
         "true_cm_per_cycle": true,
         "predicted_cm_per_cycle": predicted,
+        "ratio": true / predicted,
         "r_pct": r,
         "phi_deg": 1.0,
         "theta_deg": 2.0,
