@@ -26,6 +26,7 @@ PKG = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(PKG))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
+from articulated_common.stamps import to_ns  # noqa: E402
 from mocap_bridge.emulator import NatNetServerEmulator  # noqa: E402 (after the path)
 
 RUNS = 5
@@ -62,9 +63,7 @@ def main() -> int:
                 probe.create_subscription(
                     PoseStamped,
                     "/mocap/robot/pose",
-                    lambda m, got=got: got.append(
-                        m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                    ),
+                    lambda m, got=got: got.append(to_ns(m.header.stamp)),
                     1000,
                 )
                 ex = SingleThreadedExecutor()
@@ -111,7 +110,7 @@ def main() -> int:
                         ts.deserialize_cdr(raw, c.msgtype).header.stamp
                         for c, _, raw in reader.messages()
                     ]
-                recorded = {s.sec * 10**9 + s.nanosec for s in stamps}
+                recorded = {to_ns(s) for s in stamps}
                 lost = [s for s in got if s not in recorded]
                 span_ms = (max(got) - max(recorded)) / 1e6 if recorded else float("nan")
                 results.append((len(got), len(recorded), len(lost), span_ms))

@@ -27,7 +27,6 @@ import numpy as np
 import yaml
 
 from articulated_common import se2
-from articulated_common.stamps import to_ns
 from gait_planner.quadruped_gaits import QuadrupedGait, config_path, load_gait_file
 from robot_sim.twin import TwinConfig
 
@@ -98,54 +97,30 @@ def _offline_numbers(gait_file: Path) -> dict[str, float]:
 def read_quadruped_bag(
     path: Path, joint_names: Sequence[str], pose_topic: str = "/mocap/quadruped/pose"
 ) -> dict[str, np.ndarray]:
-    """The mocap poses and joint states of a trial bag, on their header stamps.
+    """The mocap poses and joint states of a trial bag, on their header stamps, as
+    :func:`virtual_chassis_odom.read_trial` reads them (the odometry's checks on every joint
+    state; joint states outside the truth's time span left out).
 
     Returns ``pose_ns`` (P,), ``poses`` (P, 3: x, y, yaw unwrapped), ``joint_ns`` (J,),
     ``q`` (J, n) and ``partial`` (how many joint states lacked some joints). The driver
     publishes only the servos that answered in a cycle; such partial samples are left out
-    (holding the missing joints' last values would bend the path in shape space that the
-    RFT integrates; leaving them out interpolates it instead).
+    (``max_joint_age_s`` 0: no joint is held, as the odometry node would; holding the
+    missing joints' last values would bend the path in shape space that the RFT integrates,
+    leaving them out interpolates it instead).
     """
-    from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
+    from virtual_chassis_odom import read_trial
+    from virtual_chassis_odom.joint_input import JointInput
 
-    from articulated_common.quaternions import yaw_from_xyzw
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    index = {n: k for k, n in enumerate(joint_names)}
-    pose_ns, pose_xyq, joint_ns, qs = [], [], [], []
-    partial = 0
-    with Reader(Path(path)) as reader:
-        wanted = [c for c in reader.connections if c.topic in ("/joint_states", pose_topic)]
-        for conn, _, raw in reader.messages(connections=wanted):
-            msg = store.deserialize_cdr(raw, conn.msgtype)
-            stamp = to_ns(msg.header.stamp)
-            if conn.topic == pose_topic:
-                p, o = msg.pose.position, msg.pose.orientation
-                pose_ns.append(stamp)
-                pose_xyq.append((p.x, p.y, o.x, o.y, o.z, o.w))
-                continue
-            q = np.full(len(joint_names), np.nan)
-            for name, value in zip(msg.name, msg.position, strict=False):
-                if name in index:
-                    q[index[name]] = value
-            if np.isfinite(q).all():
-                joint_ns.append(stamp)
-                qs.append(q)
-            else:
-                partial += 1
-    if not pose_ns or len(joint_ns) < 2:
-        raise ValueError(f"bag {path}: needs mocap poses and at least two joint states")
-    order = np.argsort(np.asarray(pose_ns, np.int64), kind="stable")
-    pv = np.asarray(pose_xyq, float)[order]
-    yaw = np.unwrap(yaw_from_xyzw(pv[:, 2], pv[:, 3], pv[:, 4], pv[:, 5]))
-    jorder = np.argsort(np.asarray(joint_ns, np.int64), kind="stable")
+    gate = JointInput(joint_names, max_joint_age_s=0.0)
+    bag = read_trial(path, joint_names, pose_topic=pose_topic, joint_input=gate)
     return {
-        "pose_ns": np.asarray(pose_ns, np.int64)[order],
-        "poses": np.column_stack([pv[:, 0], pv[:, 1], yaw]),
-        "joint_ns": np.asarray(joint_ns, np.int64)[jorder],
-        "q": np.asarray(qs)[jorder],
-        "partial": np.int64(partial),
+        "pose_ns": bag.truth_ns,
+        "poses": bag.truth_poses,
+        "joint_ns": bag.trial.stamps_ns,
+        "q": bag.trial.joint_positions,
+        "partial": np.int64(
+            bag.dropped.get("stale_joint", 0) + bag.dropped.get("missing_joint", 0)
+        ),
     }
 
 

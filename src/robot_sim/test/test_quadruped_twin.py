@@ -191,3 +191,29 @@ def test_a_trial_with_thin_feedback_is_named_starved() -> None:
     at_25_hz = at_50_hz[::2]
     assert "25 Hz" in starved_trial({"joint_ns": at_25_hz, "partial": 0}, start, stop)
     assert "partial" in starved_trial({"joint_ns": at_50_hz, "partial": 30}, start, stop)
+
+
+def test_a_quadruped_bag_is_read_by_the_odometrys_reader_with_the_truth_on_its_stamps(
+    tmp_path,
+) -> None:
+    """``read_quadruped_bag`` is ``virtual_chassis_odom.read_trial`` (no reader of its own):
+    the mocap poses on their own stamps (120 Hz here against 50 Hz joint states), the yaw
+    unwrapped, and a joint state the odometry refuses (a NaN) left out."""
+    from articulated_description import actuated_joint_names
+    from robot_sim.quadruped_trials import read_quadruped_bag
+    from virtual_chassis_odom.bags import write_trial_bag
+
+    names = actuated_joint_names("quadruped")
+    joint_ns = np.arange(50) * 20_000_000
+    q = np.tile(np.linspace(-0.2, 0.2, len(names)), (50, 1))
+    q[10, 3] = np.nan
+    pose_ns = np.arange(120) * 8_333_333
+    yaw = np.linspace(0.0, 7.0, 120)  # more than a turn: unwrapped on reading
+    truth = np.column_stack([np.linspace(0, 0.3, 120), np.zeros(120), yaw])
+    bag = write_trial_bag(tmp_path / "trial", joint_ns, names, q, truth, true_stamps_ns=pose_ns,
+                          pose_topic="/mocap/quadruped/pose")  # fmt: skip
+    data = read_quadruped_bag(bag, names)
+    assert np.array_equal(data["pose_ns"], pose_ns)
+    np.testing.assert_allclose(data["poses"], truth, atol=1e-9)
+    assert np.array_equal(data["joint_ns"], np.delete(joint_ns, 10))
+    assert data["q"].shape == (49, len(names)) and np.isfinite(data["q"]).all()

@@ -126,7 +126,10 @@ class BagTrial:
     with held joints; ``read``: joint states in the bag; ``imu_topic``: the IMU topic read
     (``""``: none); ``clock_offset_ns``: how far the joint states' clock is ahead of the
     truth's, as estimated from the bag (module docstring), before any alignment;
-    ``clock_shift_ns``: what was added to the robot's stamps (``align_clocks``; else 0).
+    ``clock_shift_ns``: what was added to the robot's stamps (``align_clocks``; else 0);
+    ``truth_ns``, ``truth_poses``: the ground truth as recorded, on its own stamps (P,) and
+    (P, 3: x, y, yaw unwrapped), in stamp order (``trial.true_poses`` is it at the joint
+    states' stamps).
     """
 
     trial: Trial
@@ -138,6 +141,8 @@ class BagTrial:
     imu_topic: str = ""
     clock_offset_ns: int = 0
     clock_shift_ns: int = 0
+    truth_ns: np.ndarray | None = None
+    truth_poses: np.ndarray | None = None
 
 
 def _stamp(header) -> int:
@@ -416,7 +421,19 @@ def _read_trial(
             recorded = rec
     name = path.name
     trial = Trial(name, gait or gait_from_name(name), stamps_a, q, truth, imu_rot)
-    return BagTrial(trial, recorded, rejected, dropped, held, read, imu_topic, offset_ns, shift)
+    return BagTrial(
+        trial,
+        recorded,
+        rejected,
+        dropped,
+        held,
+        read,
+        imu_topic,
+        offset_ns,
+        shift,
+        truth_ns=pt,
+        truth_poses=np.column_stack([pv[:, 0], pv[:, 1], yaw]),
+    )
 
 
 def joint_input_from_config(config: dict[str, object], joint_names: Sequence[str]) -> JointInput:
