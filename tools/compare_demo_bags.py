@@ -18,8 +18,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from rosbags.highlevel import AnyReader
 
+from articulated_common.bags import messages
 from articulated_common.stamps import to_ns
 from dynamixel_driver.control_table import model_by_name
 
@@ -30,19 +30,17 @@ TICK_RAD = model_by_name("AX-12A").rad_per_tick
 def read_bag(path: Path) -> dict[str, tuple[list[int], list[np.ndarray]]]:
     """``topic -> (stamps ns, payload)``: joint positions for JointState, else position."""
     out: dict[str, tuple[list[int], list[np.ndarray]]] = {}
-    with AnyReader([path]) as reader:
-        for conn, _, raw in reader.messages():
-            msg = reader.deserialize(raw, conn.msgtype)
-            if conn.msgtype == "sensor_msgs/msg/JointState":
-                value = np.asarray(msg.position, dtype=float)
-            elif hasattr(msg, "pose"):
-                pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
-                value = np.array([pose.position.x, pose.position.y, pose.position.z])
-            else:
-                value = np.zeros(0)
-            stamps, values = out.setdefault(conn.topic, ([], []))
-            stamps.append(to_ns(msg.header.stamp))
-            values.append(value)
+    for topic, _, msg in messages(path):
+        if msg.__msgtype__ == "sensor_msgs/msg/JointState":
+            value = np.asarray(msg.position, dtype=float)
+        elif hasattr(msg, "pose"):
+            pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
+            value = np.array([pose.position.x, pose.position.y, pose.position.z])
+        else:
+            value = np.zeros(0)
+        stamps, values = out.setdefault(topic, ([], []))
+        stamps.append(to_ns(msg.header.stamp))
+        values.append(value)
     return out
 
 

@@ -26,6 +26,7 @@ PKG = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(PKG))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
+from articulated_common.bags import messages  # noqa: E402
 from articulated_common.stamps import to_ns  # noqa: E402
 from mocap_bridge.emulator import NatNetServerEmulator  # noqa: E402 (after the path)
 
@@ -40,12 +41,9 @@ def main() -> int:
         from geometry_msgs.msg import PoseStamped
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-        from rosbags.rosbag2 import Reader
-        from rosbags.typesys import Stores, get_typestore
     except ImportError as exc:
         print(f"kill measurement not run: {exc}")
         return 0
-    ts = get_typestore(Stores.ROS2_JAZZY)
     domain = 150 + os.getpid() % 80
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     rclpy.init(domain_id=domain)
@@ -105,12 +103,7 @@ def main() -> int:
                         proc.wait()
                     ex.shutdown()
                     probe.destroy_node()
-                with Reader(bag) as reader:
-                    stamps = [
-                        ts.deserialize_cdr(raw, c.msgtype).header.stamp
-                        for c, _, raw in reader.messages()
-                    ]
-                recorded = {to_ns(s) for s in stamps}
+                recorded = {to_ns(m.header.stamp) for _, _, m in messages(bag)}
                 lost = [s for s in got if s not in recorded]
                 span_ms = (max(got) - max(recorded)) / 1e6 if recorded else float("nan")
                 results.append((len(got), len(recorded), len(lost), span_ms))

@@ -51,8 +51,8 @@ import yaml
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.writer import StoragePlugin
-from rosbags.typesys import Stores, get_typestore
 
+from articulated_common.bags import typestore
 from articulated_common.stamps import split_ns
 
 from .errors import NatNetError
@@ -143,7 +143,7 @@ class BagRecorder:
     ) -> None:
         self.path = Path(path)
         self.flush_period_s = float(flush_period_s)
-        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.typestore = typestore()
         self._topics: dict[str, str] = {}
         self._lock = threading.Lock()
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from articulated_common.bags import raw_messages, typestore, write_raw_bag
 from articulated_common.quaternions import xyzw_from_yaw, yaw_from_xyzw
 from articulated_common.stamps import split_ns, to_ns
 from virtual_chassis_odom.errors import OdometryError
@@ -75,37 +76,6 @@ _GAITS = {
     "slithering": "slither",
     "turn": "turn_in_place",
 }
-
-
-def _typestore():
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS2_JAZZY)
-
-
-def raw_messages(bag: Path | str, topic: str) -> list[tuple[int, bytes]]:
-    """``(receive time ns, serialised CDR bytes)`` of every message on ``topic``, in order
-    (for replaying a bag's bytes unchanged, e.g. into a node over DDS); none when the bag
-    has no such topic."""
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([Path(bag)]) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        if not conns:  # rosbags reads every connection when given an empty list
-            return []
-        return [(ts, bytes(raw)) for _, ts, raw in reader.messages(connections=conns)]
-
-
-def write_raw_bag(path: Path | str, topics: dict[str, tuple[str, list[tuple[int, bytes]]]]) -> None:
-    """A rosbag2 (format 9) of already serialised messages: ``{topic: (type, [(ns, bytes)])}``."""
-    from rosbags.rosbag2 import Writer
-
-    store = _typestore()
-    with Writer(Path(path), version=9) as writer:
-        for topic, (msgtype, messages) in topics.items():
-            conn = writer.add_connection(topic, msgtype, typestore=store)
-            for ts, raw in messages:
-                writer.write(conn, ts, raw)
 
 
 def gait_from_name(name: str) -> str:
@@ -289,7 +259,7 @@ def _read_trial(
 
     from virtual_chassis_odom.imu import ImuOrientationBuffer
 
-    store = _typestore()
+    store = typestore()
     gate = JointInput(joint_names) if joint_input is None else joint_input
     stamps, qs, held, read = [], [], 0, 0
     pose_t, pose_xyq = [], []
@@ -495,7 +465,7 @@ def write_trial_bag(
     """
     from rosbags.rosbag2 import Writer
 
-    store = _typestore()
+    store = typestore()
     types = store.types
     time_t = types["builtin_interfaces/msg/Time"]
     header_t = types["std_msgs/msg/Header"]
