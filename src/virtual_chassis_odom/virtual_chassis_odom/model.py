@@ -23,6 +23,7 @@ from functools import cache
 
 import numpy as np
 
+from articulated_common.se2 import wrap_angle
 from virtual_chassis_odom.body_motion import (
     BODY_MOTIONS,
     friction_fit,
@@ -630,7 +631,7 @@ def _imu_increments(
         return np.diff(imu_headings(imu_rotations, chassis))
     rw = np.where(ok[:, None, None], imu_rotations, np.eye(3)) @ chassis
     heading = np.arctan2(rw[:, 1, 0], rw[:, 0, 0])
-    step = (np.diff(heading) + math.pi) % (2 * math.pi) - math.pi
+    step = wrap_angle(np.diff(heading))
     both = ok[1:] & ok[:-1]
     return np.where(both, step, fallback)
 
@@ -736,7 +737,7 @@ class VirtualChassisOdometry:
             terms = _terms(self._a, self._r, a, r, m.diameter)
             self.increment = increments_from_terms(terms, p.tau, p.delta, p)
             if heading is not None and self._heading is not None:
-                self.increment[2] = (heading - self._heading + math.pi) % (2 * math.pi) - math.pi
+                self.increment[2] = wrap_angle(heading - self._heading)
             self.pose = _compose_one(self.pose, self.increment)
             self.distance += math.hypot(self.increment[0], self.increment[1])
             self.turned += abs(float(self.increment[2]))
