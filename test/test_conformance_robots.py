@@ -434,8 +434,11 @@ def test_joint_states_complete_at_the_configured_rate(stack, ros2):
         for status in _echo(ros2, stack, "/diagnostics")["status"]:
             values = {v["key"]: v["value"] for v in status["values"]}
             bad = {k: v for k, v in values.items() if k.startswith((*counts, "invalid_"))}
-            if any(v not in ("0", 0) for v in bad.values()):
-                failed[status["name"]] = (status["message"], bad)
+            # attempts against replies: every failed transaction, of any outcome (a write
+            # that failed or a busy port is in neither counter above)
+            lost = int(values.get("attempts", 0)) - int(values.get("replies", 0))
+            if lost or any(v not in ("0", 0) for v in bad.values()):
+                failed[status["name"]] = (status["message"], {**bad, "no_reply": lost})
         raise AssertionError(
             f"{len(lines) - complete} of {len(lines)} lack joints; the driver's diagnostics "
             f"of the servos with failed transactions: {failed}"
