@@ -25,33 +25,34 @@ def typestore():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+def _read(bag: Path | str, topics: set[str] | None) -> Iterator[tuple[Any, int, bytes, Any]]:
+    """``(connection, receive time ns, raw bytes, reader)`` of every message on ``topics``
+    (None: all), in recording order; nothing for topics the bag lacks."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not conns:  # rosbags reads every connection when given an empty list
+            return
+        for conn, ts, raw in reader.messages(connections=conns):
+            yield conn, int(ts), raw, reader
+
+
 def messages(
     bag: Path | str, topics: Iterable[str] | None = None
 ) -> Iterator[tuple[str, int, Any]]:
     """``(topic, receive time ns, decoded message)`` of every message on ``topics`` (default:
     all), in recording order; nothing for topics the bag lacks."""
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([Path(bag)]) as reader:
-        wanted = None if topics is None else set(topics)
-        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        if not conns:  # rosbags reads every connection when given an empty list
-            return
-        for conn, ts, raw in reader.messages(connections=conns):
-            yield conn.topic, int(ts), reader.deserialize(raw, conn.msgtype)
+    wanted = None if topics is None else set(topics)
+    for conn, ts, raw, reader in _read(bag, wanted):
+        yield conn.topic, ts, reader.deserialize(raw, conn.msgtype)
 
 
 def raw_messages(bag: Path | str, topic: str) -> list[tuple[int, bytes]]:
     """``(receive time ns, serialised CDR bytes)`` of every message on ``topic``, in order
     (for replaying a bag's bytes unchanged, e.g. into a node over DDS); none when the bag
     has no such topic."""
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([Path(bag)]) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        if not conns:  # rosbags reads every connection when given an empty list
-            return []
-        return [(ts, bytes(raw)) for _, ts, raw in reader.messages(connections=conns)]
+    return [(ts, bytes(raw)) for _, ts, raw, _ in _read(bag, {topic})]
 
 
 def write_raw_bag(path: Path | str, topics: dict[str, tuple[str, list[tuple[int, bytes]]]]) -> None:

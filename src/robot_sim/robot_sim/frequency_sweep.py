@@ -109,7 +109,8 @@ def measure(specs: Sequence[TrialSpec], workers: int | None = None) -> list[dict
     rows = []
     for spec, result in zip(specs, results, strict=True):
         e = result.errors
-        cycles = spec.duration / spec.base_gait().period_s
+        period = spec.base_gait().period_s
+        cycles = spec.duration / period
         if is_turn_in_place(spec.gait_name):  # what the gait is for: its turn
             true, predicted = e.measured.theta, e.predicted.theta
         else:
@@ -119,8 +120,8 @@ def measure(specs: Sequence[TrialSpec], workers: int | None = None) -> list[dict
                 "trial": spec.name,
                 "gait": spec.gait_name,
                 "factor": spec.frequency,
-                "start": spec.start_time / spec.base_gait().period_s,
-                "period_s": spec.base_gait().period_s,
+                "start": spec.start_time / period,
+                "period_s": period,
                 "true_cm_per_cycle": 100.0 * e.measured.r / cycles,
                 "predicted_cm_per_cycle": 100.0 * e.predicted.r / cycles,
                 "true_turn_deg_per_cycle": math.degrees(e.measured.theta) / cycles,
